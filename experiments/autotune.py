@@ -23,7 +23,12 @@ Pruning (all of it optional, all of it reported):
      cell lies on the edge of its window and candidates beyond exist, the
      next one is added and tried (repeatedly), so a trend is followed out of
      the window (--window 0: every candidate, every row);
-  4. placement 1 first: every candidate of a cell runs with placement 1;
+  4. sizes: within a row, sizes run smallest first, and a larger size tries
+     only the candidates the next smaller size kept (step 5), widening past
+     the smaller size's window as in step 3 when the best is on its edge
+     (--no-size-prune: every size gets the row's window). In study 1 the
+     size never changed the order of the k values (times scale linearly);
+  5. placement 1 first: every candidate of a cell runs with placement 1;
      candidates slower than the cell's best by more than --margin (default
      0.25 = 25%, same placement, so a paired comparison) are dropped before
      placements 2..N run (--margin -1: no dropping).
@@ -56,6 +61,7 @@ import csv
 import json
 import math
 import os
+import re
 import shlex
 import sys
 import tempfile
@@ -178,8 +184,7 @@ class Runner:
         if self.args.report_only or not pts:
             return self.times(pts)
         sw = sweep.Sweep(pts, self.results, self.runs, jobs=self.args.jobs, sim=self.args.sim,
-                         timeout=self.args.timeout, weight=weight, retry_failed=self.args.retry_failed,
-                         row=lambda q: "p=%d" % q["procs"])
+                         timeout=self.args.timeout, weight=weight, retry_failed=self.args.retry_failed)
         s = sw.run()
         self.ran += s.get("ran", 0)
         self.failed += s.get("failed", 0)
@@ -200,75 +205,78 @@ class Runner:
 
 
 def tune(machine, procs, sizes, kvals, seeds, args, runner, log):
-    """The pruned search. Returns {(p, mp): cell dict} in row order."""
+    """The pruned search. Returns {(p, mp): cell dict} in row order.
+
+    Per row (smallest p first) and size (smallest first), a cell runs stage 1
+    (placement 1 of every candidate in its window, widening the window while
+    the best lies on its edge), drops candidates slower than the best by more
+    than the margin, then runs stage 2 (the other placements of the rest)."""
     margin = args.margin
     cells = {}
-    prev = {}
+    prev = {}  # mp -> target of the previous row
+
+    def key(p, mp, k, s):
+        return sweep.point_key(point(machine, p, mp, k, s, args.payload))
+
     for p in procs:
         cands, dup = candidates(p, kvals, not args.no_dedupe)
-        window = {mp: initial_window(cands, prev.get(mp), args.window) for mp in sizes}
-        tried = {mp: [] for mp in sizes}
-        t1 = {mp: {} for mp in sizes}
         if len(cands) == 1:
             for mp in sizes:
                 cells[(p, mp)] = {"p": p, "mp": mp, "k": cands[0], "ks": paper.factor_target_k(p, cands[0]),
                                   "candidates": cands, "duplicates": dup, "tried": [], "survivors": cands,
-                                  "means": {}, "n": {}, "runner_up": None, "margin": None,
-                                  "margin_basis": "single candidate, nothing simulated", "window": cands}
+                                  "window": cands, "t1": {}, "means": {}, "n": {}, "runner_up": None,
+                                  "margin": None, "margin_basis": "single candidate, nothing simulated"}
                 prev[mp] = cands[0]
             log("row p=%d: a single candidate k=%d, nothing to simulate" % (p, cands[0]))
             continue
-        # stage 1: placement 1 of every candidate in the window, widening the
-        # window while the best lies on its edge
-        while True:
-            todo = []
-            for mp in sizes:
-                for k in window[mp]:
-                    if k not in tried[mp]:
-                        todo.append((mp, k))
-            if not todo:
-                break
-            res = runner.run([point(machine, p, mp, k, seeds[0], args.payload) for mp, k in todo])
-            for mp, k in todo:
-                tried[mp].append(k)
-                r = res.get(sweep.point_key(point(machine, p, mp, k, seeds[0], args.payload)))
-                if r is not None:
-                    t1[mp][k] = r[0]
-            for mp in sizes:
-                if not t1[mp]:
-                    continue
-                best = min(t1[mp], key=t1[mp].get)
-                w = sorted(window[mp])
+        last = None  # the previous size's cell in this row
+        for mp in sizes:
+            if last is not None and args.size_prune and last["survivors"]:
+                # the smaller size's survivors; its window's range bounds the widening
+                window = list(last["survivors"])
+                lo, hi = min(last["window"]), max(last["window"])
+            else:
+                window = initial_window(cands, prev.get(mp), args.window)
+                lo, hi = min(window), max(window)
+            tried, t1 = [], {}
+            while True:
+                todo = [k for k in window if k not in tried]
+                if not todo:
+                    break
+                res = runner.run([point(machine, p, mp, k, seeds[0], args.payload) for k in todo])
+                for k in todo:
+                    tried.append(k)
+                    r = res.get(key(p, mp, k, seeds[0]))
+                    if r is not None:
+                        t1[k] = r[0]
+                if not t1:
+                    break
+                best = min(t1, key=t1.get)
                 i = cands.index(best)
-                if best == w[0] and i > 0 and cands[i - 1] not in window[mp]:
-                    window[mp].append(cands[i - 1])
-                if best == w[-1] and i + 1 < len(cands) and cands[i + 1] not in window[mp]:
-                    window[mp].append(cands[i + 1])
-        # stage 2: drop clear losers, the rest get the other placements
-        surv = {}
-        for mp in sizes:
-            if not t1[mp]:
-                surv[mp] = []
-                continue
-            b = min(t1[mp].values())
-            surv[mp] = sorted(k for k, t in t1[mp].items() if margin < 0 or t <= (1.0 + margin) * b)
-        more = [point(machine, p, mp, k, s, args.payload) for mp in sizes for k in surv[mp] for s in seeds[1:]]
-        res = runner.run(more)
-        res.update(runner.times([point(machine, p, mp, k, seeds[0], args.payload) for mp in sizes for k in tried[mp]]))
-        for mp in sizes:
+                if best <= lo and i > 0 and cands[i - 1] not in window:
+                    window.append(cands[i - 1])
+                    lo = cands[i - 1]
+                if best >= hi and i + 1 < len(cands) and cands[i + 1] not in window:
+                    window.append(cands[i + 1])
+                    hi = cands[i + 1]
+            surv = []
+            if t1:
+                b = min(t1.values())
+                surv = sorted(k for k, t in t1.items() if margin < 0 or t <= (1.0 + margin) * b)
+            res = runner.run([point(machine, p, mp, k, s, args.payload) for k in surv for s in seeds[1:]])
             means, n = {}, {}
-            for k in surv[mp]:
-                ts = [res[kk][0] for kk in (sweep.point_key(point(machine, p, mp, k, s, args.payload)) for s in seeds)
-                      if kk in res]
+            for k in surv:
+                ts = [res[kk][0] for kk in (key(p, mp, k, s) for s in seeds[1:]) if kk in res] + [t1[k]]
                 if len(ts) == len(seeds):  # a candidate missing a placement (failed) is not compared
                     means[k] = sum(ts) / len(ts)
                     n[k] = len(ts)
-            cell = {"p": p, "mp": mp, "candidates": cands, "duplicates": dup, "tried": sorted(tried[mp]),
-                    "window": sorted(window[mp]), "t1": t1[mp], "survivors": surv[mp], "means": means, "n": n}
+            cell = {"p": p, "mp": mp, "candidates": cands, "duplicates": dup, "tried": sorted(tried),
+                    "window": sorted(set(window) | {lo, hi}), "t1": t1, "survivors": surv, "means": means, "n": n}
+            cells[(p, mp)] = cell
+            last = cell
             if not means:
                 cell.update({"k": None, "ks": None, "runner_up": None, "margin": None,
                              "margin_basis": "no candidate completed"})
-                cells[(p, mp)] = cell
                 continue
             ranked = sorted(means, key=means.get)
             best = ranked[0]
@@ -280,16 +288,15 @@ def tune(machine, procs, sizes, kvals, seeds, args, runner, log):
                 cell["margin"] = means[ranked[1]] / means[best] - 1.0
                 cell["margin_basis"] = "mean over %d placements" % len(seeds)
             else:
-                others = {k: t for k, t in t1[mp].items() if k != best}
+                others = {k: t for k, t in t1.items() if k != best}
                 if others:
                     ru = min(others, key=others.get)
                     cell["runner_up"] = ru
-                    cell["margin"] = others[ru] / t1[mp][best] - 1.0
+                    cell["margin"] = others[ru] / t1[best] - 1.0
                     cell["margin_basis"] = "placement 1 only (the runner-up was pruned)"
                 else:
                     cell["runner_up"], cell["margin"], cell["margin_basis"] = None, None, "no other candidate ran"
             prev[mp] = best
-            cells[(p, mp)] = cell
         log("row p=%d: targets %s" % (p, ", ".join("%gMP->%s" % (mp, cells[(p, mp)]["k"]) for mp in sizes)))
     return cells
 
@@ -339,9 +346,12 @@ def write_json_atomic(path, doc):
     os.makedirs(d, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=".ktable-", suffix=".tmp", dir=d)
     try:
+        text = json.dumps(doc, indent=1)
+        # lists of numbers on one line (rows read as rows)
+        text = re.sub(r"\[\s*(-?[\d.eE+-]+(?:,\s*-?[\d.eE+-]+)*)\s*\]",
+                      lambda m: "[" + ", ".join(x.strip() for x in m.group(1).split(",")) + "]", text)
         with os.fdopen(fd, "w", encoding="utf-8") as f:
-            json.dump(doc, f, indent=1)
-            f.write("\n")
+            f.write(text + "\n")
             f.flush()
             os.fsync(f.fileno())
         os.chmod(tmp, 0o644)
@@ -380,10 +390,12 @@ def table_doc(name, mdoc, mpath, procs, sizes, cells, args, stats):
         "platforms": {name: {"machine": mdoc.get("description", name), "lb_threshold_L": L, "rows": rows}},
         "autotune": {
             "date": time.strftime("%Y-%m-%dT%H:%M:%S"),
-            "command": "/usr/bin/python3 experiments/autotune.py " + " ".join(shlex.quote(a) for a in args.argv),
+            "command": "/usr/bin/python3 experiments/autotune.py " + " ".join(
+                shlex.quote(a) for a in args.argv if a != "--report-only"),
             "machine_file": os.path.relpath(mpath, REPO) if not os.path.relpath(mpath, REPO).startswith("..") else mpath,
             "k_candidates": sorted(args.kvals), "placements": args.seeds_list,
-            "pruning": {"margin": args.margin, "window": args.window, "dedupe": not args.no_dedupe},
+            "pruning": {"margin": args.margin, "window": args.window, "dedupe": not args.no_dedupe,
+                        "size_prune": args.size_prune},
             "simulations": stats,
             "cells": meta,
         },
@@ -447,7 +459,7 @@ def plot(path, name, procs, sizes, cells, row_stats):
     a2.invert_yaxis()
     a1.set_ylim(len(procs) - 0.5, -0.5)
     a2.set_xlabel("simulations per row")
-    a2.legend(fontsize=7, loc="lower right")
+    a2.legend(fontsize=7, loc="best")
     a2.set_title("simulations: pruned vs full grid", fontsize=9)
     fig.savefig(path, dpi=130, bbox_inches="tight")
     plt.close(fig)
@@ -469,6 +481,9 @@ def main(argv=None):
     ap.add_argument("--window", type=float, default=4,
                     help="try only candidates within this factor of the previous row's target, widening while "
                          "the best is on the window's edge (default 4; 0: every candidate)")
+    ap.add_argument("--no-size-prune", dest="size_prune", action="store_false",
+                    help="give every image size the row's window (default: a larger size tries only the "
+                         "candidates the next smaller size kept, widening at the edge as above)")
     ap.add_argument("--no-dedupe", action="store_true",
                     help="also simulate k values whose rounds at this p equal a smaller candidate's")
     ap.add_argument("--compare-full", action="store_true",
@@ -511,11 +526,11 @@ def main(argv=None):
         sys.stderr.write("autotune: " + msg + "\n")
         sys.stderr.flush()
 
-    log("machine %s (%s), capacity %d ranks; p %s; sizes %s MP; k %s; %d placement(s); margin %s, window %s%s"
+    log("machine %s (%s), capacity %d ranks; p %s; sizes %s MP; k %s; %d placement(s); margin %s, window %s%s%s"
         % (name, sim_machine, cap, ",".join(map(str, procs)), ",".join("%g" % s for s in sizes),
            ",".join(map(str, args.kvals)), len(args.seeds_list),
            "off" if args.margin < 0 else "%g" % args.margin, args.window or "off",
-           "" if not args.no_dedupe else ", no dedupe"))
+           "" if not args.no_dedupe else ", no dedupe", "" if args.size_prune else ", no size pruning"))
     runner = Runner(results, runs, args)
     started = time.strftime("%Y-%m-%dT%H:%M:%S")
     t0 = time.time()
@@ -579,6 +594,27 @@ def main(argv=None):
     return 0
 
 
+def timing_md(out):
+    """The split of each invocation: the pruned search vs the rest of the full grid."""
+    rows = []
+    ip = os.path.join(out, "invocations.jsonl")
+    if os.path.exists(ip):
+        with open(ip) as f:
+            for line in f:
+                try:
+                    i = json.loads(line)
+                except ValueError:
+                    continue
+                rows.append("| %s | %s simulations, %s | %s |" % (
+                    i.get("started"), i.get("tune_ran", "?"), sweep._fmt_time(i.get("tune_wall_s")),
+                    "—" if i.get("full_extra_ran") is None else "%s simulations, %s" % (
+                        i["full_extra_ran"], sweep._fmt_time(i.get("full_extra_wall_s")))))
+    if not rows:
+        return []
+    return ["| started | pruned search: ran, wall | rest of the full grid (`--compare-full`): ran, wall |",
+            "|---|---|---|"] + rows + [""]
+
+
 def report(out, args, name, sim_machine, mdoc, procs, sizes, cells, full, row_stats, stats, table_path):
     L = ["# Study 2: automatic k tuning of `%s`%s\n" % (name, " (quick variant)" if args.quick else "")]
     L.append("Generated by `experiments/autotune.py %s` on %s.\n" % (" ".join(args.argv), time.strftime("%Y-%m-%d %H:%M")))
@@ -588,14 +624,17 @@ def report(out, args, name, sim_machine, mdoc, procs, sizes, cells, full, row_st
              % (sim_machine, mdoc.get("description", ""), args.payload, len(args.seeds_list),
                 ",".join(map(str, args.seeds_list)), "{" + ",".join(map(str, sorted(args.kvals))) + "}"))
     L.append("Pruning: rows smallest p first; duplicate factorisations simulated once: %s; window: %s; "
+             "larger sizes start from the smaller size's survivors: %s; "
              "drop after placement 1 if slower than the best by more than %s.\n"
              % ("no" if args.no_dedupe else "yes",
                 "off" if not args.window else "factor %g of the previous row's target, widened while the best is on its edge" % args.window,
+                "yes" if args.size_prune else "no",
                 "(never)" if args.margin < 0 else "%g%%" % (100 * args.margin)))
     rel = os.path.relpath(table_path, REPO)
     L.append("**Table written**: `%s` (use: `radixk-sim --machine %s --ktable %s --k auto ...`).\n"
              % (rel if not rel.startswith("..") else table_path, sim_machine, rel if not rel.startswith("..") else table_path))
     L += study.invocations_md(out)
+    L += timing_md(out)
     L.append("Simulations: **%d** with pruning instead of **%d** for the full grid (%.0f%% saved); "
              "sum of their wall times %.0f s%s.\n"
              % (stats["pruned"], stats["full_grid"], 100.0 * stats["saved"] / max(1, stats["full_grid"]),

@@ -28,26 +28,23 @@ sys.path.insert(0, EXP)
 
 from radixk_exp import paper, sweep  # noqa: E402
 
-# Known optimum: kopt(p); time = mp * (1 + 0.15 |log2 k - log2 kopt|) * (1 + 0.02 (seed - 1)),
+# Known optimum kopt(p) (KOPT below); time = mp (1 + 0.15 |log2 k - log2 kopt|) (1 + 0.02 (seed - 1)),
 # so neighbours of kopt are 15% slower (kept by a 25% margin), two steps 30% (dropped).
-FAKE = r'''#!/usr/bin/python3 -S
-import json, math, os, sys
-a = sys.argv[1:]
-opt, i = {}, 0
-while i < len(a):
-    k = a[i][2:]
-    if i + 1 < len(a) and not a[i + 1].startswith("--"):
-        opt[k] = a[i + 1]; i += 2
-    else:
-        opt[k] = True; i += 1
-with open(os.environ["FAKE_CALLS"], "a") as f:
-    f.write(json.dumps(opt) + "\n")
-p, k, mp, seed = int(opt["procs"]), int(opt["k"]), float(opt["megapixels"]), int(opt["seed"])
-kopt = {8: 4, 16: 8, 24: 8, 32: 8, 64: 16, 128: 128}[p]
-t = 0.001 * mp * (1 + 0.15 * abs(math.log2(k) - math.log2(kopt))) * (1 + 0.02 * (seed - 1))
-with open(opt["json"], "w") as f:
-    f.write(json.dumps({"ok": True, "total_s": t, "ks": [k], "overlap_O": 0.3,
-                        "compression_ratio": 4.0}) + "\n")
+# A shell + awk script: it starts in a few ms, where a Python fake costs ~0.1 s a call.
+FAKE = r'''#!/bin/sh
+# fake radixk-sim: known optimum kopt(p); t = 0.001 mp (1 + 0.15 |log2 k - log2 kopt|) (1 + 0.02 (seed - 1))
+exec awk -v calls="$FAKE_CALLS" 'BEGIN {
+  for (i = 1; i < ARGC; i++) { a = ARGV[i]; if (substr(a, 1, 2) == "--") { k = substr(a, 3);
+      if (i + 1 < ARGC && substr(ARGV[i + 1], 1, 2) != "--") { o[k] = ARGV[i + 1]; i++ } else o[k] = "true" } }
+  line = "{"; sep = ""
+  for (k in o) { line = line sep "\"" k "\": \"" o[k] "\""; sep = ", " }
+  print line "}" >> calls
+  p = o["procs"] + 0; kk = o["k"] + 0
+  kopt = (p == 8) ? 4 : (p == 16 || p == 24 || p == 32) ? 8 : (p == 64) ? 16 : 128
+  d = log(kk) / log(2) - log(kopt) / log(2); if (d < 0) d = -d
+  t = 0.001 * o["megapixels"] * (1 + 0.15 * d) * (1 + 0.02 * (o["seed"] - 1))
+  printf "{\"ok\": true, \"total_s\": %.12g, \"ks\": [%d], \"overlap_O\": 0.3, \"compression_ratio\": 4.0}\n", t, kk > o["json"]
+  exit 0 }' "$@"
 '''
 KOPT = {8: 4, 16: 8, 24: 8, 32: 8, 64: 16, 128: 128}
 
@@ -114,6 +111,8 @@ def main():
           "clear losers run placement 1 only")
     check(all((16, mp, k, 2) in ran for mp in (4.0, 32.0) for k in (4, 8, 16)),
           "candidates within the margin get every placement")
+    # sizes: 32 MP starts from what 4 MP kept, so k = 2 at p = 16 is not even tried there
+    check((16, 32.0, 2, 1) not in ran and (16, 32.0, 16, 1) in ran, "size pruning: 32 MP tries only 4 MP's survivors")
     # p = 64: previous target 8, window 2..32, best 16 inside: 64 never runs
     check(not any(q[0] == 64 and q[2] == 64 for q in ran), "window: p=64 does not try k=64 (previous target 8)")
     # p = 128: previous target 16, window 4..64; best 64 on the edge -> 128 added and wins
@@ -123,15 +122,13 @@ def main():
     check(meta["simulations"]["full_grid"] == full and meta["simulations"]["pruned"] == len(c) < full,
           "counts: %d simulations instead of %d" % (len(c), full))
 
-    # the rerun runs nothing and writes the same rows
-    n = len(c)
-    r = autotune(base, env)
-    check(r.returncode == 0 and len(calls(callf)) == n, "rerun simulates nothing")
-    # compare with the full grid
+    # rerun with the full-grid comparison: the pruned points are not rerun,
+    # exactly the rest of the grid is
     r = autotune(base + ["--compare-full"], env)
     with open(table) as f:
         doc2 = json.load(f)
-    check(r.returncode == 0 and len(calls(callf)) == full, "--compare-full runs exactly the rest of the grid")
+    check(r.returncode == 0 and len(calls(callf)) == full,
+          "rerun with --compare-full runs exactly the rest of the grid (%d new)" % (len(calls(callf)) - len(c)))
     check(doc2["autotune"]["simulations"].get("targets_changed_by_pruning") == 0 and
           doc2["platforms"]["lens"]["rows"] == t["rows"], "full grid agrees with the pruned targets")
     with open(os.path.join(out, "report.md")) as f:
@@ -140,7 +137,7 @@ def main():
     # no pruning at all = the full grid
     out2 = os.path.join(tmp, "out2")
     r = autotune(base[:-6] + ["--out", out2, "--runs-dir", os.path.join(tmp, "runs"), "--margin", "-1",
-                              "--window", "0", "--procs", "8,16", "--sizes", "4", "--jobs", "1"], env)
+                              "--window", "0", "--no-size-prune", "--procs", "8,16", "--sizes", "4", "--jobs", "2"], env)
     with open(os.path.join(out2, "ktable-lens.json")) as f:
         d3 = json.load(f)
     check(r.returncode == 0 and d3["autotune"]["simulations"]["pruned"] == d3["autotune"]["simulations"]["full_grid"],
