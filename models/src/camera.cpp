@@ -122,6 +122,57 @@ Box Camera::screen_box(const VoxelBox& block) const {
   return {x0, y0, x1, y1};
 }
 
+Camera::Footprint Camera::screen_footprint(const VoxelBox& block) const {
+  Footprint fp;
+  fp.box = screen_box(block);
+  const Box& b = fp.box;
+  if (b.empty()) return fp;
+  fp.rows.assign(static_cast<std::size_t>(b.y1 - b.y0), {b.x0, b.x1});
+  double sx[8], sy[8];
+  for (int c = 0; c < 8; ++c) {
+    const Vec3 q{static_cast<double>((c & 1) ? block.hi[0] : block.lo[0]),
+                 static_cast<double>((c & 2) ? block.hi[1] : block.lo[1]),
+                 static_cast<double>((c & 4) ? block.hi[2] : block.lo[2])};
+    if (!project(q, sx[c], sy[c])) return fp;  // behind the eye: full rows, as screen_box
+  }
+  for (std::int64_t y = b.y0; y < b.y1; ++y) {
+    // x-range of hull(corners) within the strip [ya, yb]: the hull's
+    // intersection with the strip is a convex polygon whose vertices are
+    // corners inside the strip or crossings of hull edges with its
+    // boundaries; clipping all 28 corner-to-corner segments to the strip
+    // visits all of those and nothing outside the hull.
+    const double ya = static_cast<double>(y), yb = static_cast<double>(y + 1);
+    double xmin = std::numeric_limits<double>::infinity(), xmax = -xmin;
+    for (int i = 0; i < 8; ++i)
+      for (int j = i; j < 8; ++j) {
+        const double x0 = sx[i], y0 = sy[i], dx = sx[j] - sx[i], dy = sy[j] - sy[i];
+        double t0 = 0.0, t1 = 1.0;
+        if (dy == 0.0) {
+          if (y0 < ya || y0 > yb) continue;
+        } else {
+          double ta = (ya - y0) / dy, tb = (yb - y0) / dy;
+          if (ta > tb) std::swap(ta, tb);
+          t0 = std::max(t0, ta);
+          t1 = std::min(t1, tb);
+          if (t0 > t1) continue;
+        }
+        const double xa = x0 + t0 * dx, xb = x0 + t1 * dx;
+        xmin = std::min({xmin, xa, xb});
+        xmax = std::max({xmax, xa, xb});
+      }
+    auto& row = fp.rows[static_cast<std::size_t>(y - b.y0)];
+    if (!(xmin <= xmax)) {
+      row = {b.x0, b.x0};
+      continue;
+    }
+    const double lo = std::floor(xmin - 0.5), hi = std::ceil(xmax - 0.5) + 1.0;
+    const std::int64_t x0 = lo <= static_cast<double>(b.x0) ? b.x0 : lo >= static_cast<double>(b.x1) ? b.x1 : static_cast<std::int64_t>(lo);
+    const std::int64_t x1 = hi <= static_cast<double>(b.x0) ? b.x0 : hi >= static_cast<double>(b.x1) ? b.x1 : static_cast<std::int64_t>(hi);
+    row = x1 > x0 ? std::make_pair(x0, x1) : std::make_pair(b.x0, b.x0);
+  }
+  return fp;
+}
+
 bool low_side_first(const Camera& camera, int axis, double plane) {
   if (camera.perspective()) return camera.eye()[axis] < plane;
   return camera.forward()[axis] >= 0.0;

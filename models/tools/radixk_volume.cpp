@@ -21,6 +21,7 @@
 #include "radixk/models/kd_partition.hpp"
 #include "radixk/models/raycast.hpp"
 #include "radixk/models/volume.hpp"
+#include "radixk/models/volume_cli.hpp"
 #include "radixk/rle.hpp"
 
 namespace {
@@ -31,75 +32,20 @@ using Clock = std::chrono::steady_clock;
 
 double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
-ImageSize parse_image(const std::string& s) {
-  const auto x = s.find_first_of("xX");
-  auto bad = [&]() { return Error("image size '" + s + "': write WxH, e.g. 1024x768"); };
-  if (x == std::string::npos) throw bad();
-  try {
-    std::size_t a = 0, b = 0;
-    const long long w = std::stoll(s.substr(0, x), &a);
-    const long long h = std::stoll(s.substr(x + 1), &b);
-    if (a != x || b != s.size() - x - 1) throw bad();
-    ImageSize size{w, h};
-    validate(size);
-    return size;
-  } catch (const std::logic_error&) {
-    throw bad();
-  }
-}
-
-std::vector<double> parse_list(const std::string& s, std::size_t n, const char* what) {
-  std::vector<double> v;
-  std::size_t pos = 0;
-  while (pos <= s.size()) {
-    const std::size_t e = std::min(s.find(',', pos), s.size());
-    const std::string part = s.substr(pos, e - pos);
-    char* stop = nullptr;
-    const double d = std::strtod(part.c_str(), &stop);
-    if (part.empty() || stop != part.c_str() + part.size() || !std::isfinite(d))
-      throw Error(std::string(what) + " '" + s + "': '" + part + "' is not a finite number");
-    v.push_back(d);
-    pos = e + 1;
-  }
-  if (v.size() != n)
-    throw Error(std::string(what) + " '" + s + "': expected " + std::to_string(n) + " comma-separated numbers");
-  return v;
-}
-
 int run(int argc, char** argv) {
   CLI::App app{
       "radixk-volume: render the volume workload with P ranks in one process (each rank's kd block\n"
       "separately, encoded over its screen box), composite in the kd visibility order, write a PNG.\n"
       "Data: the procedural supernova (SASI-like lobed shock around a dense core) or a raw file."};
   int procs = 8;
-  std::string dims_text = "128";
-  std::string raw_path, raw_type = "float32", raw_dims, sidecar, range_text;
+  VolumeOptions vo;
   std::string image_text = "1024x1024";
-  std::string view_text = "-0.55,-0.35,-0.76", up_text = "0,1,0";
-  double zoom = 1.0, step = 0.5, distance = 3.0;
-  bool perspective = false, check = false, transparent = false, list_boxes = false;
-  std::uint64_t seed = 7;
-  std::string out_png = "volume.png", out_exr, background_text = "0,0,0", write_raw_path, tf_name;
+  bool check = false, transparent = false, list_boxes = false;
+  std::string out_png = "volume.png", out_exr, background_text = "0,0,0", write_raw_path;
 
   app.add_option("-p,--procs", procs, "number of ranks (kd blocks), any p >= 1")->capture_default_str();
-  app.add_option("-n,--volume", dims_text, "procedural volume resolution: N or NXxNYxNZ")->capture_default_str();
-  app.add_option("--seed", seed, "procedural field seed")->capture_default_str();
-  app.add_option("--raw", raw_path, "render this raw volume file instead (little-endian, x fastest)");
-  app.add_option("--dims", raw_dims, "raw file dims N or NXxNYxNZ (else read from the sidecar FILE.json)");
-  app.add_option("--type", raw_type, "raw voxel type: float32 or uint8")->capture_default_str();
-  app.add_option("--sidecar", sidecar, "sidecar JSON (default FILE.json) with dims, type, range");
-  app.add_option("--range", range_text, "value range lo,hi the transfer function spans (default: sidecar, else min,max of the data)");
-  app.add_option("--tf", tf_name, "transfer function: supernova (default for procedural) or ramp (default for raw)");
+  add_volume_options(app, vo, true);
   app.add_option("-s,--image", image_text, "image size WxH")->capture_default_str();
-  app.add_option("--view", view_text, "view direction x,y,z (camera looks along it)")->capture_default_str();
-  app.add_option("--up", up_text, "up vector x,y,z")->capture_default_str();
-  app.add_option("-z,--zoom", zoom,
-                 "zoom: scales the projected volume on screen; 1 fits the bounding sphere to the shorter side "
-                 "(our three levels: 1.0, 1.5 = the paper's middle one, 2.0)")
-      ->capture_default_str();
-  app.add_flag("--perspective", perspective, "perspective projection (default orthographic)");
-  app.add_option("--distance", distance, "perspective eye distance in bounding-sphere radii (> 1)")->capture_default_str();
-  app.add_option("--step", step, "sample spacing along rays, voxels")->capture_default_str();
   app.add_option("-o,--out", out_png, "PNG output (empty: none)")->capture_default_str();
   app.add_option("--exr", out_exr, "OpenEXR output (float RGBA, premultiplied)");
   app.add_option("--background", background_text, "PNG background r,g,b in [0,1] (the image is flattened onto it)")
@@ -111,52 +57,22 @@ int run(int argc, char** argv) {
   CLI11_PARSE(app, argc, argv);
 
   // ---- set-up ----
-  const bool use_raw = !raw_path.empty();
-  SupernovaParams field;
-  field.seed = seed;
-  RawVolumeInfo info;
-  Dims3 dims;
-  if (use_raw) {
-    if (!raw_dims.empty())
-      info = open_raw(raw_path, parse_dims(raw_dims), parse_raw_type(raw_type));
-    else
-      info = open_raw_with_sidecar(raw_path, sidecar);
-    dims = info.dims;
-  } else {
-    dims = parse_dims(dims_text);
-    validate(field);
-  }
-  if (tf_name.empty()) tf_name = use_raw ? "ramp" : "supernova";
-  double lo = 0.0, hi = 1.0;
-  if (!range_text.empty()) {
-    const auto r = parse_list(range_text, 2, "--range");
-    lo = r[0];
-    hi = r[1];
-  } else if (use_raw && info.has_range) {
-    lo = info.range[0];
-    hi = info.range[1];
-  } else if (use_raw) {
-    const auto r = raw_value_range(info);
-    lo = r[0];
-    hi = r[1] > r[0] ? r[1] : r[0] + 1.0;
-    std::printf("value range of %s: [%g, %g]\n", raw_path.c_str(), r[0], r[1]);
-  }
-  TransferFunction tf = tf_name == "supernova" ? supernova_transfer_function().with_range(lo, hi)
-                        : tf_name == "ramp"    ? ramp_transfer_function(lo, hi)
-                                               : throw Error("--tf '" + tf_name + "': use supernova or ramp");
-  CameraParams cp;
-  cp.image = parse_image(image_text);
-  cp.view = parse_vec3(view_text);
-  cp.up = parse_vec3(up_text);
-  cp.zoom = zoom;
-  cp.projection = perspective ? Projection::perspective : Projection::orthographic;
-  cp.distance = distance;
+  const VolumeScene scene = make_volume_scene(vo, parse_image_size(image_text));
+  const bool use_raw = scene.use_raw;
+  const Dims3 dims = scene.dims;
+  const CameraParams& cp = scene.camera;
+  const std::string& raw_path = vo.raw_path;
+  const bool perspective = vo.perspective;
+  const double zoom = vo.zoom, step = vo.step;
+  if (scene.range_measured)
+    std::printf("value range of %s: [%g, %g]\n", raw_path.c_str(), scene.lo,
+                scene.hi);
   const Camera camera(cp, dims);
-  const RayCaster caster(camera, tf, step);
+  const RayCaster caster(camera, scene.tf, step);
   const KdPartition kd(dims, procs);
   PngOptions png;
   if (!transparent) {
-    const auto bg = parse_list(background_text, 3, "--background");
+    const auto bg = parse_number_list(background_text, 3, "--background");
     png.flatten = true;
     for (int i = 0; i < 3; ++i) png.background[i] = static_cast<float>(bg[static_cast<std::size_t>(i)]);
   }
@@ -170,7 +86,7 @@ int run(int argc, char** argv) {
   if (!write_raw_path.empty()) {
     if (use_raw) throw Error("--write-raw writes the procedural volume; drop --raw");
     const auto t0 = Clock::now();
-    write_raw(write_raw_path, sample_supernova(field, dims), RawType::float32, true);
+    write_raw(write_raw_path, scene.whole(), RawType::float32, true);
     std::printf("wrote %s (+ .json) in %.3f s\n", write_raw_path.c_str(), seconds_since(t0));
   }
 
@@ -183,7 +99,7 @@ int run(int argc, char** argv) {
     const VoxelBox block = kd.block(r);
     const auto t0 = Clock::now();
     const VoxelBox stored = with_ghost(block, dims, 1);
-    const VolumeGrid data = use_raw ? read_raw(info, stored) : sample_supernova(field, dims, stored);
+    const VolumeGrid data = scene.data(stored);
     const double td = seconds_since(t0);
     const auto t1 = Clock::now();
     boxes[static_cast<std::size_t>(r)] = caster.render_block(data, block, images[static_cast<std::size_t>(r)]);
@@ -251,7 +167,7 @@ int run(int argc, char** argv) {
 
   if (check) {
     const auto t0 = Clock::now();
-    const VolumeGrid whole = use_raw ? read_raw(info) : sample_supernova(field, dims);
+    const VolumeGrid whole = scene.whole();
     const Raster<RGBA32F> ref = caster.render_serial(whole);
     const Raster<RGBA32F> got = decode(result.view());
     double err = 0;
@@ -261,7 +177,7 @@ int run(int argc, char** argv) {
       err = std::max({err, std::fabs(double(a.r) - b.r), std::fabs(double(a.g) - b.g), std::fabs(double(a.b) - b.b),
                       std::fabs(double(a.a) - b.a)});
     }
-    const double tol = 2e-6;
+    const double tol = kVolumeCheckTolerance;
     std::printf("check: single-pass serial render in %.3f s; max |difference| %.3g per channel (tolerance %.0e): %s\n",
                 seconds_since(t0), err, tol, err <= tol ? "OK" : "FAILED");
     if (err > tol) return 1;

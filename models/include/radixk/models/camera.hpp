@@ -28,6 +28,7 @@
 #include <array>
 #include <cstdint>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "radixk/models/volume.hpp"
@@ -101,6 +102,21 @@ class Camera {
   /// block reaching behind the eye gets the whole image. O(1), renders
   /// nothing: what the simulator uses at large p.
   Box screen_box(const VoxelBox& block) const;
+
+  /// The block's screen footprint row by row, without rendering: `box` is
+  /// screen_box(block); rows[y - box.y0] is the half-open pixel span
+  /// [x0, x1) of row y (inside the box, possibly empty) whose rays may meet
+  /// the block: the convex hull of the 8 projected corners intersected with
+  /// the strip [y, y + 1] (half a pixel either side of the row's ray
+  /// centres), rounded outwards as in screen_box. So every pixel a render of
+  /// the block can make nonempty is inside its row's span (tested against
+  /// RayCaster). A perspective block reaching behind the eye gets full rows.
+  /// O(rows): the modeled payload's per-row coverage.
+  struct Footprint {
+    Box box;
+    std::vector<std::pair<std::int64_t, std::int64_t>> rows;
+  };
+  Footprint screen_footprint(const VoxelBox& block) const;
 
  private:
   CameraParams params_;
