@@ -3,12 +3,16 @@
 // SimGrid SMPI (libradixk-run-smpi.so, run with smpirun); under SMPI the
 // timers report simulated time.
 //
-// Every rank generates its own synthetic image (models/), all ranks
-// composite with radixk::mpi::Compositor, and rank 0 prints a summary and
+// Every rank generates its own input (models/): a synthetic image, or with
+// --workload volume its kd block of the volume rendered into an encoded
+// image (--payload modeled: only the block's projected footprint, no
+// pixels); all ranks composite with radixk::mpi::Compositor, and rank 0 prints a summary and
 // writes the results. Invariants are checked on every run and fail the run
 // (exit 3) when violated: bytes sent == bytes received, every final pixel
 // owned by exactly one rank, and with --check the gathered image equals the
-// serial reference composite of the same inputs.
+// serial reference composite of the same inputs (volume: the single-pass
+// serial render of the whole volume). Rendering happens before the
+// composite and is never charged: total_s is the composite alone.
 #include <mpi.h>
 
 #include <CLI/CLI.hpp>
@@ -20,12 +24,17 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include "radixk/imageio.hpp"
 #include "radixk/ktable_json.hpp"
+#include "radixk/models/camera.hpp"
+#include "radixk/models/kd_partition.hpp"
+#include "radixk/models/raycast.hpp"
 #include "radixk/models/synthetic.hpp"
+#include "radixk/models/volume_cli.hpp"
 #include "radixk/mpi/compose.hpp"
 #include "run_support.hpp"
 
@@ -75,7 +84,36 @@ struct Options {
   std::string phase_log;
   bool check = false;
   bool quiet = false;
+  models::VolumeOptions volume;  // --workload volume (zoom and seed copied from above)
 };
+
+// This rank's part of the volume workload: the scene, camera, kd tree (O(p)
+// only for the order) and its own block. Built per rank, nothing shared.
+struct VolumeRank {
+  models::VolumeScene scene;
+  models::Camera camera;
+  models::KdPartition kd;
+  models::VoxelBox block;
+  VolumeRank(const models::VolumeOptions& o, const ImageSize& size, bool need_range, int p, int rank)
+      : scene(models::make_volume_scene(o, size, need_range)),
+        camera(scene.camera, scene.dims),
+        kd(scene.dims, p),
+        block(kd.block(rank)) {}
+};
+
+nlohmann::json volume_json(const Options& opt, const VolumeRank& v) {
+  json j;
+  j["dims"] = {v.scene.dims.nx, v.scene.dims.ny, v.scene.dims.nz};
+  j["data"] = v.scene.use_raw ? opt.volume.raw_path : std::string("procedural supernova");
+  j["field_seed"] = opt.volume.seed;
+  j["tf"] = v.scene.tf_name;
+  j["view"] = models::to_string(v.scene.camera.view);
+  j["up"] = models::to_string(v.scene.camera.up);
+  j["zoom"] = opt.volume.zoom;
+  j["projection"] = opt.volume.perspective ? "perspective" : "orthographic";
+  j["step"] = opt.volume.step;
+  return j;
+}
 
 // Statistics reduced over ranks for one repetition.
 struct Aggregate {
@@ -187,11 +225,23 @@ int run(MPI_Comm comm, const Options& opt, const ImageSize& size, ComposeConfig 
   sp.zoom = opt.zoom;
   sp.boxes_per_rank = opt.boxes_per_rank;
   sp.empty_fraction = opt.empty_fraction;
-  models::validate(sp);
-  const VisibilityOrder order = VisibilityOrder::from_name(opt.order, p, opt.seed);
-  const std::vector<Box> boxes = models::boxes_for_rank(sp, rank);
-
   const bool modeled = cfg.payload == PayloadWork::index_only;
+  const bool volume = opt.workload == "volume";
+  std::unique_ptr<VolumeRank> vol;
+  VisibilityOrder order = VisibilityOrder::identity(p);
+  std::vector<Box> boxes;
+  if (volume) {
+    // Rank r renders kd block r; the order is the kd tree's for this view.
+    vol = std::make_unique<VolumeRank>(opt.volume, size, !modeled, p, rank);
+    order = vol->kd.order(vol->camera);
+    const Box box = vol->camera.screen_box(vol->block);
+    if (!box.empty()) boxes.push_back(box);
+  } else {
+    models::validate(sp);
+    order = VisibilityOrder::from_name(opt.order, p, opt.seed);
+    boxes = models::boxes_for_rank(sp, rank);
+  }
+
   cfg.record_events = !opt.phase_log.empty();
   PixelAllocator shared;
 #ifdef RADIXK_SMPI
@@ -201,7 +251,19 @@ int run(MPI_Comm comm, const Options& opt, const ImageSize& size, ComposeConfig 
   mpi::Compositor<F> comp(nullptr, modeled ? &shared : nullptr);
   EncodedImage<F> input;
   const double g0 = MPI_Wtime();
-  if (modeled) {
+  if (volume && modeled) {
+    // No rendering: the block's projected footprint, row by row, all "nonempty".
+    const models::Camera::Footprint fp = vol->camera.screen_footprint(vol->block);
+    encode_index_only_rows(size, fp.box.y0, fp.rows, input);
+  } else if (volume) {
+    if constexpr (std::is_same<F, RGBA32F>::value) {
+      const models::VolumeGrid data = vol->scene.data(models::with_ghost(vol->block, vol->scene.dims, 1));
+      const models::RayCaster caster(vol->camera, vol->scene.tf, opt.volume.step);
+      caster.render_block(data, vol->block, input);
+    } else {
+      throw Error("--workload volume renders rgba32f");  // make_setup rejects this first
+    }
+  } else if (modeled) {
     encode_index_only(size, boxes, input);  // the index is real, the pixels are not made
   } else {
     models::encode_rank(sp, rank, input);
@@ -229,6 +291,11 @@ int run(MPI_Comm comm, const Options& opt, const ImageSize& size, ComposeConfig 
     r["repetition"] = rep;
     r["config"] = sim::config_json(opt.algorithm, cfg, table, size, p, F::name, opt.payload, opt.order, opt.seed,
                                    opt.zoom, opt.boxes_per_rank, opt.empty_fraction);
+    r["config"]["workload"] = opt.workload;
+    if (volume) {
+      r["config"]["order"] = "kd";
+      r["config"]["volume"] = volume_json(opt, *vol);
+    }
     r["ks"] = st.ks;
     r["total_s"] = a.total_max;
     r["compute_sum_s"] = a.compute_sum;
@@ -257,9 +324,17 @@ int run(MPI_Comm comm, const Options& opt, const ImageSize& size, ComposeConfig 
     }
     if (!owned) std::fprintf(stderr, "radixk-run: INVARIANT VIOLATED: final pieces do not tile the image\n");
     if (opt.check) {
-      const double err = sim::check_against_reference<F>(img, sp, order);
+      double err = 0, tol = 0;
+      if (volume) {
+        if constexpr (std::is_same<F, RGBA32F>::value) {
+          err = sim::check_against_volume(img, vol->scene, vol->camera, opt.volume.step);
+          tol = models::kVolumeCheckTolerance;
+        }
+      } else {
+        err = sim::check_against_reference<F>(img, sp, order);
+        tol = sim::check_tolerance<F>(p);
+      }
       r["check_max_abs_error"] = err;
-      const double tol = sim::check_tolerance<F>(p);
       r["check_tolerance"] = tol;
       if (!(err <= tol)) {
         std::fprintf(stderr, "radixk-run: CHECK FAILED: max abs error %.3g > tolerance %.3g\n", err, tol);
@@ -290,9 +365,14 @@ int main(int argc, char** argv) {
   app.add_option("--width", opt.width, "image width in pixels");
   app.add_option("--height", opt.height, "image height in pixels");
   app.add_option("--megapixels", opt.megapixels, "square image of this many MP (1 MP = 2^20 pixels), instead of --width/--height");
-  app.add_option("--workload", opt.workload, "workload: synthetic")->check(CLI::IsMember({"synthetic"}));
-  app.add_option("--zoom", opt.zoom, "zoom: scales each rank's nonempty area (default 1)");
-  app.add_option("--seed", opt.seed, "seed of the workload and of a random order");
+  app.add_option("--workload", opt.workload,
+                 "workload: synthetic (checkerboards) or volume (rank r ray-casts kd block r of a volume; "
+                 "visibility order from the kd tree)")
+      ->check(CLI::IsMember({"synthetic", "volume"}));
+  app.add_option("--zoom", opt.zoom,
+                 "zoom: synthetic, scales each rank's nonempty area; volume, scales the projected volume (1 fits "
+                 "its bounding sphere to the image; the paper's middle level 1.5, ours 1.0, 1.5, 2.0) (default 1)");
+  app.add_option("--seed", opt.seed, "seed of the workload (volume: of the procedural field) and of a random order");
   app.add_option("--boxes-per-rank", opt.boxes_per_rank, "bounding boxes per rank (default 1)");
   app.add_option("--empty-fraction", opt.empty_fraction, "share of ranks with no nonempty pixels (default 0)");
   app.add_option("--algorithm", opt.algorithm, "radixk, binary-swap or direct-send");
@@ -316,6 +396,8 @@ int main(int argc, char** argv) {
                  "write every rank's phase intervals (CSV: repetition,rank,phase,round,start_s,end_s) for timelines");
   app.add_flag("--check", opt.check, "compare the gathered image with the serial reference composite");
   app.add_flag("--quiet", opt.quiet, "no summary on the terminal");
+  auto* vg = app.add_option_group("volume", "--workload volume: data, transfer function, camera");
+  models::add_volume_options(*vg, opt.volume, false, "--volume", "--raw-dims", "--raw-type");
   int code = 0;
   try {
     try {
@@ -325,6 +407,16 @@ int main(int argc, char** argv) {
       else code = e.get_exit_code();
       MPI_Finalize();
       return code;
+    }
+    if (opt.workload == "volume") {
+      opt.volume.zoom = opt.zoom;
+      opt.volume.seed = opt.seed;
+      if (opt.boxes_per_rank != 1 || opt.empty_fraction != 0 || app.count("--order") > 0)
+        throw Error("--workload volume: boxes, empty ranks and the order come from the kd blocks and the view; "
+                    "drop --boxes-per-rank, --empty-fraction and --order");
+      if (!opt.save_inputs.empty()) throw Error("--save-inputs is for the synthetic workload");
+      if (opt.payload != "modeled" && opt.format != "rgba32f")
+        throw Error("--workload volume renders rgba32f pixels: use --format rgba32f, or --payload modeled");
     }
     sim::Setup setup = sim::make_setup(opt.width, opt.height, opt.megapixels, opt.algorithm, opt.k, opt.machine,
                                              opt.ktable_file, opt.lb, opt.lb_threshold, opt.payload, opt.receive,

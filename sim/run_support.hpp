@@ -18,7 +18,10 @@
 #include "radixk/config.hpp"
 #include "radixk/imageio.hpp"
 #include "radixk/ktable_json.hpp"
+#include "radixk/models/camera.hpp"
+#include "radixk/models/raycast.hpp"
 #include "radixk/models/synthetic.hpp"
+#include "radixk/models/volume_cli.hpp"
 #include "radixk/mpi/compose.hpp"
 #include "radixk/mpi/mpi_util.hpp"
 #include "radixk/raster.hpp"
@@ -211,6 +214,23 @@ double check_against_reference(const Raster<F>& img, const models::SyntheticPara
     err = std::max({err, std::abs(double(a.r) - double(b.r)), std::abs(double(a.g) - double(b.g)),
                     std::abs(double(a.b) - double(b.b)), std::abs(double(a.a) - double(b.a))});
     if constexpr (std::is_same<F, RGBAZ32F>::value) err = std::max(err, std::abs(double(a.z) - double(b.z)));
+  }
+  return err;
+}
+
+/// Largest per-channel difference between `img` and the single-pass serial
+/// render of the whole volume (what radixk-volume --check compares with).
+/// Rank 0 only: it holds the whole volume and one raster for this.
+inline double check_against_volume(const Raster<RGBA32F>& img, const models::VolumeScene& scene,
+                                   const models::Camera& camera, double step) {
+  const models::RayCaster caster(camera, scene.tf, step);
+  const Raster<RGBA32F> ref = caster.render_serial(scene.whole());
+  double err = 0;
+  for (std::size_t i = 0; i < ref.size().pixels(); ++i) {
+    const auto& a = ref.data()[i];
+    const auto& b = img.data()[i];
+    err = std::max({err, std::abs(double(a.r) - double(b.r)), std::abs(double(a.g) - double(b.g)),
+                    std::abs(double(a.b) - double(b.b)), std::abs(double(a.a) - double(b.a))});
   }
   return err;
 }

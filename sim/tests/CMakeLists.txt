@@ -174,3 +174,50 @@ if(TARGET radixk-sim)
            COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/modeled_vs_real.py --sim $<TARGET_FILE:radixk-sim>)
   set_tests_properties(modeled_matches_real PROPERTIES LABELS golden TIMEOUT 900)
 endif()
+
+# --------------------------------------------------------------------------
+# --workload volume: each rank ray-casts its kd block of a small procedural
+# volume, the ranks composite in the kd visibility order, and --check
+# compares the gathered image with the single-pass serial render of the whole
+# volume (radixk-volume --check's reference and tolerance). Odd image sizes,
+# the three zoom levels, primes and non-powers of two.
+set(volume_common --workload volume --volume 40x36x44 --width 90 --height 70 --check --quiet)
+if(TARGET radixk-run)
+  set(volume_mpi_cases "4:--k 2 --lb off --zoom 1.5" "4:--k 4 --lb on --zoom 2.0"
+                       "3:--k 3 --lb off --zoom 1.0" "4:--algorithm binary-swap --lb off --zoom 1.5")
+  set(i 0)
+  foreach(c ${volume_mpi_cases})
+    math(EXPR i "${i} + 1")
+    string(FIND "${c}" ":" colon)
+    string(SUBSTRING "${c}" 0 ${colon} np)
+    math(EXPR colon "${colon} + 1")
+    string(SUBSTRING "${c}" ${colon} -1 extra)
+    separate_arguments(extra)
+    add_test(NAME mpi_volume_np${np}_${i}
+             COMMAND ${MPIEXEC_EXECUTABLE} ${MPIEXEC_NUMPROC_FLAG} ${np} --oversubscribe $<TARGET_FILE:radixk-run>
+                     ${extra} ${volume_common})
+    set_tests_properties(mpi_volume_np${np}_${i} PROPERTIES LABELS mpi
+                         ENVIRONMENT "OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1")
+  endforeach()
+  add_test(NAME mpi_volume_rejects_order
+           COMMAND sh ${fail_script} "kd blocks" ${MPIEXEC_EXECUTABLE} ${MPIEXEC_NUMPROC_FLAG} 2 --oversubscribe
+                   $<TARGET_FILE:radixk-run> --workload volume --volume 16 --width 16 --height 16 --order random)
+  set_tests_properties(mpi_volume_rejects_order PROPERTIES LABELS mpi
+                       ENVIRONMENT "OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1")
+endif()
+if(TARGET radixk-run-smpi)
+  set(smpi_run sh ${CMAKE_CURRENT_SOURCE_DIR}/smpi_run.sh $<TARGET_FILE:radixk-run-smpi>)
+  add_test(NAME smpi_volume_p7 COMMAND ${smpi_run} 7 --k 7 --lb off --zoom 1.0 ${volume_common})
+  add_test(NAME smpi_volume_p12 COMMAND ${smpi_run} 12 --k 4,3 --lb on --zoom 1.5 ${volume_common})
+  add_test(NAME smpi_volume_p16 COMMAND ${smpi_run} 16 --k 4 --lb off --zoom 2.0 --perspective ${volume_common})
+  set_tests_properties(smpi_volume_p7 smpi_volume_p12 smpi_volume_p16 PROPERTIES LABELS smpi TIMEOUT 120)
+  # Real (rendered) and modeled (projected footprint, no pixels) payloads of
+  # the same frames: what must agree does (schedule, k, ownership) and what
+  # differs is bounded (see the script).
+  find_package(Python3 REQUIRED COMPONENTS Interpreter)
+  add_test(NAME smpi_volume_modeled_vs_real
+           COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/volume_modeled_vs_real.py
+                   --runner ${CMAKE_CURRENT_SOURCE_DIR}/smpi_run.sh --so $<TARGET_FILE:radixk-run-smpi>
+                   --out ${CMAKE_CURRENT_BINARY_DIR}/volume_modeled_vs_real)
+  set_tests_properties(smpi_volume_modeled_vs_real PROPERTIES LABELS smpi TIMEOUT 120)
+endif()
