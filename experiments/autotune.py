@@ -45,10 +45,15 @@ Outputs (<out> = experiments/results/autotune-<machine>[-quick]/):
 
 Variants:
   --quick   p in {8, 16, 32} (those the machine holds), 4/8/16/32 MP,
-            2 placements (about 1 minute for lens with 1 job here)
+            2 placements (lens: 74 simulations, 25 s with --jobs 1 here)
   (full)    p = powers of two from 8 up to the machine's capacity, capped at
             --max-procs (default 128: above it single simulations take
             minutes to hours, see experiments/README.md), plus any --procs
+
+A candidate whose simulation fails or times out (--timeout) is treated as
+lost and listed under Failures in the report; a row with a cell that has no
+result is left out of the table. For p between or beyond the rows, --k auto
+takes the nearest row and column (radixk's lookup, in log p and log size).
 
 A rerun with the same options skips every simulation already recorded and
 makes the same decisions (they depend only on the recorded times), so it
@@ -490,7 +495,6 @@ def main(argv=None):
                     help="then run the rest of the full grid and report what pruning saved and changed")
     ap.add_argument("--table", help="where to write the k table (default <out>/ktable-<machine>.json)")
     study.common_args(ap)
-    ap.set_defaults(jobs=1)
     args = ap.parse_args(argv)
     args.argv = list(sys.argv[1:] if argv is None else argv)
     if args.window is not None and args.window <= 1:
@@ -581,7 +585,11 @@ def main(argv=None):
         stats["simulated_seconds_full_grid"] = round(sim_seconds(full_keys, results), 1)
         stats["targets_changed_by_pruning"] = sum(1 for key, c in cells.items()
                                                   if key in full and c["ks"] != full[key]["ks"])
-    write_json_atomic(table_path, table_doc(name, mdoc, mpath, procs, sizes, cells, args, stats))
+    doc = table_doc(name, mdoc, mpath, procs, sizes, cells, args, stats)
+    if not doc["platforms"][name]["rows"]:
+        log("no row has a target in every size (failures, or nothing run yet): no table written")
+        return 1
+    write_json_atomic(table_path, doc)
     write_cells_csv(os.path.join(out, "cells.csv"), procs, sizes, cells, full)
     try:
         plot(os.path.join(out, "autotune.png"), name, procs, sizes, cells, row_stats)
