@@ -114,6 +114,10 @@ int main(int argc, char** argv) {
   app.add_flag("--no-limit-check", no_limit_check, "skip the memory-map / file / memory checks");
   app.add_flag("--verbose", verbose, "show SimGrid's informational messages");
   app.add_flag("--dry-run", dry_run, "write the run folder and print the command, do not run it");
+  std::vector<std::string> extra_cfg;
+  app.add_option("--cfg", extra_cfg,
+                 "extra SimGrid option KEY:VALUE, after the machine's (repeatable; e.g. surf/precision:1e-9 "
+                 "for SimGrid's own solver precision)");
   app.allow_extras();
   CLI11_PARSE(app, argc, argv);
   try {
@@ -155,6 +159,13 @@ int main(int argc, char** argv) {
                                   " scaled by the machine's node.cpu clock and pixel_factor"}};
       std::ofstream(run_dir + "/costs.json") << costs_doc.dump(1) << "\n";
       args.insert(args.end(), {"--costs", run_dir + "/costs.json"});
+    }
+    for (const auto& c : extra_cfg) {
+      const auto colon = c.find(':');
+      if (colon == std::string::npos || colon == 0 || colon + 1 == c.size() || c.rfind("--", 0) == 0)
+        throw radixk::Error("--cfg '" + c + "': write KEY:VALUE without dashes, e.g. --cfg surf/precision:1e-9");
+      files.cfg.push_back("--cfg=" + c);  // after the machine's: SimGrid keeps the last value
+      std::ofstream(files.options_path, std::ios::app) << "--cfg=" << c << "\n";
     }
     if (!verbose) files.cfg.push_back("--log=root.thres:warning");  // SimGrid's configuration chatter stays in the log
     if (trace) {

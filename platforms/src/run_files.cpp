@@ -3,6 +3,7 @@
 
 #include "json_reader.hpp"
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -27,11 +28,29 @@ void write_atomically(const fs::path& path, const std::string& text) {
 
 }  // namespace
 
+double solver_time_precision(const Machine& m) {
+  double smallest = 1e-6;
+  for (const double lat : {m.intranode.latency.si, m.link.latency.si + m.router_latency.si, m.nic.latency.si,
+                           m.switch_spec ? m.switch_spec->latency.si : 0.0})
+    if (lat > 0) smallest = std::min(smallest, lat);
+  return std::max(smallest, 1e-9);
+}
+
 std::vector<std::string> smpi_cfg(const Machine& m) {
-  std::ostringstream speed;
+  std::ostringstream speed, precision;
   speed.precision(17);
   speed << m.core_speed();
+  precision.precision(6);
+  precision << solver_time_precision(m);
   return {
+      // Solver time resolution (docs/machines.md, "Solver precision"; measured in docs/scale.md):
+      // events closer together than the smallest latency of the model are handled together.
+      // smpirun's 1e-9 s re-solves the network for flow ends nanoseconds apart.
+      "--cfg=surf/precision:" + precision.str(),
+      // MPI_Wtime costs nothing simulated: SMPI's default sleeps 10 ns in every call, and a
+      // sleep lasts at least surf/precision, which would charge 0.1-0.5 us per clock reading.
+      // radixk charges all its compute explicitly from the cost model.
+      "--cfg=smpi/wtime:0",
       // Network model: CM02 is the plain max-min flow model with latency and bandwidth factors
       // of 1, so a message costs sum(latencies) + size / bottleneck bandwidth with the figures
       // of the machine file. The default SMPI model multiplies them by piecewise factors

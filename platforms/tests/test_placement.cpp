@@ -92,7 +92,8 @@ TEST(RunFiles, HostfileAndResolvedMachineAgree) {
   std::string all((std::istreambuf_iterator<char>(opts)), {});
   for (const char* o : {"network/model:CM02", "smpi/privatization:no", "contexts/guard-size:0",
                         "smpi/send-is-detached-thresh:0", "smpi/simulate-computation:no", "smpi/coll-selector:ompi",
-                        "network/crosstraffic:0", "smpi/host-speed:10400000000f"})
+                        "network/crosstraffic:0", "smpi/host-speed:10400000000f", "surf/precision:7.7e-08",
+                        "smpi/wtime:0"})
     EXPECT_NE(all.find(o), std::string::npos) << o;
   ASSERT_EQ(f.env.size(), 1u);
   EXPECT_EQ(f.env[0].first, "RADIXK_MACHINE_FILE");
@@ -100,6 +101,24 @@ TEST(RunFiles, HostfileAndResolvedMachineAgree) {
   EXPECT_EQ(cmd[1], "-platform");
   EXPECT_EQ(cmd.back(), "a");
   std::filesystem::remove_all(dir);
+}
+
+TEST(RunFiles, SolverPrecisionIsTheSmallestLatency) {
+  // jaguar: 77 ns per hop; intrepid: 90 ns per hop; lens: intranode 0.5 us < NIC 2.05 us.
+  EXPECT_DOUBLE_EQ(rp::solver_time_precision(rp::load_machine("jaguar")), 77e-9);
+  EXPECT_DOUBLE_EQ(rp::solver_time_precision(rp::load_machine("intrepid")), 90e-9);
+  EXPECT_DOUBLE_EQ(rp::solver_time_precision(rp::load_machine("lens")), 0.5e-6);
+  auto m = rp::load_machine("eureka");
+  m.intranode.latency.si = 0;
+  m.nic.latency.si = 0;
+  m.switch_spec->latency.si = 0;
+  m.link.latency.si = 0;
+  m.router_latency.si = 0;
+  EXPECT_DOUBLE_EQ(rp::solver_time_precision(m), 1e-6);  // no latency at all: the 1 us cap
+  m.nic.latency.si = 5e-6;
+  EXPECT_DOUBLE_EQ(rp::solver_time_precision(m), 1e-6);  // never coarser than 1 us
+  m.nic.latency.si = 1e-12;
+  EXPECT_DOUBLE_EQ(rp::solver_time_precision(m), 1e-9);  // never finer than SimGrid's default
 }
 
 TEST(RunFiles, EditedAllocationIsRejected) {

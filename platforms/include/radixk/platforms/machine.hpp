@@ -166,6 +166,9 @@ std::vector<RouteLink> expected_route(const Machine& machine, const Allocation& 
 /// Network hops (router-to-router links) between two nodes: torus/mesh distance, 0 for flat.
 std::size_t network_hops(const Allocation& alloc, std::size_t node_a, std::size_t node_b);
 
+/// Time resolution of SimGrid's solver for this machine (surf/precision): its smallest nonzero
+/// link latency (intranode, network link + hop, NIC, switch), at most 1 us and at least 1 ns.
+double solver_time_precision(const Machine& machine);
 /// The --cfg options smpirun needs for this machine (scale options and the network model).
 std::vector<std::string> smpi_cfg(const Machine& machine);
 
