@@ -67,6 +67,15 @@ VisibilityOrder VisibilityOrder::from_ranks(std::vector<int> ranks) {
   return o;
 }
 
+VisibilityOrder VisibilityOrder::from_map(std::shared_ptr<const OrderMap> map) {
+  if (!map) throw Error("computed visibility order: no map given");
+  const int p = map->size();
+  if (p < 1) throw Error("computed visibility order: size " + std::to_string(p) + " must be at least 1");
+  VisibilityOrder o(Kind::computed, p);
+  o.map_ = std::move(map);
+  return o;
+}
+
 VisibilityOrder VisibilityOrder::from_name(const std::string& name, int p, std::uint64_t seed) {
   if (name == "rank") return identity(p);
   if (name == "reverse") return reverse(p);
@@ -80,6 +89,7 @@ std::string VisibilityOrder::name() const {
     case Kind::reverse: return "reverse";
     case Kind::random: return "random";
     case Kind::explicit_list: return "explicit";
+    case Kind::computed: return "computed";
   }
   return "explicit";
 }
@@ -129,6 +139,7 @@ int VisibilityOrder::rank_at(int position) const {
       return static_cast<int>(x);
     }
     case Kind::explicit_list: return (*rank_at_)[static_cast<std::size_t>(position)];
+    case Kind::computed: return map_->rank_at(position);
   }
   return position;
 }
@@ -146,6 +157,7 @@ int VisibilityOrder::position_of(int rank) const {
       return static_cast<int>(x);
     }
     case Kind::explicit_list: return (*position_of_)[static_cast<std::size_t>(rank)];
+    case Kind::computed: return map_->position_of(rank);
   }
   return rank;
 }

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -83,6 +84,37 @@ TEST(VisibilityOrder, ExplicitOrder) {
   std::vector<int> big(3000);
   for (int i = 0; i < 3000; ++i) big[static_cast<std::size_t>(i)] = VisibilityOrder::random(3000, 5).rank_at(i);
   check_bijection(VisibilityOrder::from_ranks(big));
+}
+
+namespace {
+// A computed order: position i holds rank (a * i) mod p, a coprime to p.
+class Multiplicative final : public OrderMap {
+ public:
+  Multiplicative(int p, int a, int a_inverse) : p_(p), a_(a), inv_(a_inverse) {}
+  int size() const override { return p_; }
+  int rank_at(int position) const override { return static_cast<int>(1LL * a_ * position % p_); }
+  int position_of(int rank) const override { return static_cast<int>(1LL * inv_ * rank % p_); }
+
+ private:
+  int p_, a_, inv_;
+};
+}  // namespace
+
+TEST(VisibilityOrder, ComputedOrderAsksItsMap) {
+  const auto o = VisibilityOrder::from_map(std::make_shared<const Multiplicative>(7, 3, 5));  // 3 * 5 = 15 = 1 mod 7
+  EXPECT_EQ(o.kind(), VisibilityOrder::Kind::computed);
+  EXPECT_EQ(o.name(), "computed");
+  EXPECT_EQ(o.size(), 7);
+  EXPECT_EQ(o.rank_at(1), 3);
+  EXPECT_EQ(o.rank_at(3), 2);
+  EXPECT_EQ(o.position_of(2), 3);
+  check_bijection(o);
+  const VisibilityOrder copy = o;  // copies share the map
+  EXPECT_EQ(copy.rank_at(6), 4);
+  EXPECT_THROW(o.rank_at(7), Error);
+  EXPECT_THROW(o.position_of(-1), Error);
+  EXPECT_THROW(VisibilityOrder::from_map(nullptr), Error);
+  EXPECT_THROW(VisibilityOrder::from_map(std::make_shared<const Multiplicative>(0, 1, 1)), Error);
 }
 
 TEST(VisibilityOrder, Errors) {

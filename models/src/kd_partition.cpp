@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <memory>
 #include <string>
 
 namespace radixk {
@@ -186,7 +187,28 @@ std::vector<int> KdPartition::visibility_order(const Camera& camera) const {
   return out;
 }
 
+namespace {
+
+class KdOrderMap final : public OrderMap {
+ public:
+  KdOrderMap(const KdPartition& kd, const Camera& camera) : kd_(kd), camera_(camera) {}
+  int size() const override { return kd_.size(); }
+  int rank_at(int position) const override { return kd_.rank_at(position, camera_); }
+  int position_of(int rank) const override { return kd_.position_of(rank, camera_); }
+
+ private:
+  const KdPartition kd_;
+  const Camera camera_;
+};
+
+}  // namespace
+
 VisibilityOrder KdPartition::order(const Camera& camera) const {
+  check_camera(camera, dims_);
+  return VisibilityOrder::from_map(std::make_shared<const KdOrderMap>(*this, camera));
+}
+
+VisibilityOrder KdPartition::explicit_order(const Camera& camera) const {
   return VisibilityOrder::from_ranks(visibility_order(camera));
 }
 

@@ -120,9 +120,20 @@ TEST(VisibilityOrder, IsAPermutationAndMatchesPositionOfAndRankAt) {
           EXPECT_EQ(kd.rank_at(pos, cam), order[static_cast<std::size_t>(pos)]);
           EXPECT_EQ(kd.position_of(order[static_cast<std::size_t>(pos)], cam), pos);
         }
-        const VisibilityOrder vo = kd.order(cam);
-        EXPECT_EQ(vo.size(), p);
-        EXPECT_EQ(vo.rank_at(0), order[0]);
+        const VisibilityOrder vo = kd.order(cam), ve = kd.explicit_order(cam);
+        EXPECT_EQ(vo.kind(), VisibilityOrder::Kind::computed);
+        EXPECT_EQ(ve.kind(), VisibilityOrder::Kind::explicit_list);
+        ASSERT_EQ(vo.size(), p);
+        ASSERT_EQ(ve.size(), p);
+        for (int pos = 0; pos < p; ++pos) {
+          const int r = order[static_cast<std::size_t>(pos)];
+          EXPECT_EQ(vo.rank_at(pos), r);
+          EXPECT_EQ(ve.rank_at(pos), r);
+          EXPECT_EQ(vo.position_of(r), pos);
+          EXPECT_EQ(ve.position_of(r), pos);
+        }
+        EXPECT_THROW(vo.rank_at(p), Error);
+        EXPECT_THROW(vo.position_of(-1), Error);
       }
   }
 }

@@ -64,8 +64,11 @@ class KdPartition {
   int rank_at(int position, const Camera& camera) const;
   /// The whole order, front to back (ranks). O(p) memory.
   std::vector<int> visibility_order(const Camera& camera) const;
-  /// The same as a VisibilityOrder (explicit list).
+  /// The same as a VisibilityOrder, computed pointwise by walking the tree
+  /// (O(log p) per lookup, O(1) memory: what every rank uses at 32K ranks).
   VisibilityOrder order(const Camera& camera) const;
+  /// The same as an explicit list (O(p) memory; faster lookups for small p).
+  VisibilityOrder explicit_order(const Camera& camera) const;
 
   /// The split of a node (box, n ranks starting at first), n >= 2.
   static KdSplit split_node(const VoxelBox& box, int first, int n);
