@@ -1,6 +1,8 @@
 // Rank placement (block or seeded scatter) and the routes the generated platform gives.
 #include "radixk/platforms/machine.hpp"
 
+#include <algorithm>
+
 #include "json_reader.hpp"
 
 #include <numeric>
@@ -122,6 +124,21 @@ std::size_t network_hops(const Allocation& a, std::size_t node_a, std::size_t no
   return hops;
 }
 
+bool nic_can_bind(const Machine& m, const Allocation& a) {
+  if (a.kind != TopologyKind::Torus) return true;
+  std::size_t directions = 0;  // outgoing network links of a node, at most
+  for (unsigned d : a.dims) directions += d > 1 ? 2 : 0;
+  const double nic = m.nic.bandwidth.si * (m.cores_per_node.si / m.nic.cores_per_nic.si);
+  const double links = static_cast<double>(directions) * m.link.bandwidth.si;
+  const double slack = 1e-9 * std::max(nic, links);  // 6 x 425e6 and 2.55e9 are equal, not less
+  switch (m.nic.sharing) {
+    case Sharing::SplitDuplex: return nic + slack < links;
+    case Sharing::Shared: return nic + slack < 2 * links;
+    case Sharing::FatPipe: return nic + slack < m.link.bandwidth.si;
+  }
+  return true;
+}
+
 std::vector<RouteLink> expected_route(const Machine& m, const Allocation& a, std::size_t node_a,
                                       std::size_t node_b) {
   const double nics = m.cores_per_node.si / m.nic.cores_per_nic.si;
@@ -132,7 +149,8 @@ std::vector<RouteLink> expected_route(const Machine& m, const Allocation& a, std
   const std::string nic_b = "nic-" + host_name(node_b) + (split ? "_DOWN" : "");
   const double nic_bw = m.nic.bandwidth.si * nics, nic_lat = m.nic.latency.si;
   const Sharing nic_sharing = split ? Sharing::Shared : m.nic.sharing;  // one direction of a split link is shared
-  std::vector<RouteLink> route{{nic_a, nic_bw, nic_lat, nic_sharing}};
+  const bool nic_in_solver = nic_can_bind(m, a);
+  std::vector<RouteLink> route{{nic_a, nic_bw, nic_lat, nic_sharing, nic_in_solver}};
   switch (a.kind) {
     case TopologyKind::Flat:
       route.push_back({"switch", m.switch_spec->sharing == Sharing::FatPipe ? nic_bw : m.switch_spec->bandwidth.si,
@@ -169,7 +187,7 @@ std::vector<RouteLink> expected_route(const Machine& m, const Allocation& a, std
       throw MachineError("expected_route: topology " + to_string(a.kind) +
                          " routes are SimGrid's own; ask the platform (Host::route_to) instead");
   }
-  route.push_back({nic_b, nic_bw, nic_lat, nic_sharing});
+  route.push_back({nic_b, nic_bw, nic_lat, nic_sharing, nic_in_solver});
   return route;
 }
 

@@ -105,6 +105,11 @@ public:
       switch_ = make_link(zone, "switch", bw, sw.latency.si, sw.sharing);
     }
     const double nics = m.cores_per_node.si / m.nic.cores_per_nic.si;
+    // A NIC that can never be the bottleneck stays out of the routes (its latency is added
+    // to them): every flow would otherwise cross two more constraints of the max-min
+    // system, which couple all flows of a node (1.5x the wall time at 1024 intrepid ranks).
+    nic_in_routes_ = nic_can_bind(m, alloc_);
+    nic_latency_ = m.nic.latency.si;
     for (std::size_t node : alloc_.nodes) {
       const std::string host = host_name(node);
       sg4::Host* h = zone->create_host(host, m.core_speed());
@@ -112,7 +117,8 @@ public:
       h->seal();
       Node n;
       n.position = node;
-      n.nic = make_link(zone, "nic-" + host, m.nic.bandwidth.si * nics, m.nic.latency.si, m.nic.sharing);
+      if (nic_in_routes_)
+        n.nic = make_link(zone, "nic-" + host, m.nic.bandwidth.si * nics, m.nic.latency.si, m.nic.sharing);
       n.loopback = make_link(zone, "loopback-" + host, m.intranode.bandwidth.si, m.intranode.latency.si,
                              m.intranode.sharing);
       const unsigned long id = h->get_netpoint()->id();
@@ -130,7 +136,7 @@ protected:
       return;
     }
     const Node& b = nodes_.at(dst->id());
-    add(into, latency, a.nic.split ? a.nic.link_up : a.nic.link);
+    add_nic(into, latency, a.nic, true);
     if (switch_.link) {
       add(into, latency, switch_.link);
     } else {
@@ -155,7 +161,7 @@ protected:
         }
       }
     }
-    add(into, latency, b.nic.split ? b.nic.link_down : b.nic.link);
+    add_nic(into, latency, b.nic, false);
   }
 
 private:
@@ -167,6 +173,12 @@ private:
     into->link_list_.push_back(link->get_impl());
     if (latency) *latency += link->get_latency();
   }
+  void add_nic(simgrid::kernel::routing::Route* into, double* latency, const MadeLink& nic, bool out) const {
+    if (nic_in_routes_) add(into, latency, nic.split ? (out ? nic.link_up : nic.link_down) : nic.link);
+    else if (latency) *latency += nic_latency_;
+  }
+  bool nic_in_routes_ = true;
+  double nic_latency_ = 0;
   Allocation alloc_;
   std::vector<Node> nodes_;     // by netpoint id
   std::vector<MadeLink> links_;  // torus/mesh: position * dims + dimension

@@ -121,6 +121,36 @@ TEST(RunFiles, SolverPrecisionIsTheSmallestLatency) {
   EXPECT_DOUBLE_EQ(rp::solver_time_precision(m), 1e-9);  // never finer than SimGrid's default
 }
 
+TEST(Nic, CanBindOnlyWhenItCarriesLessThanTheNodesLinks) {
+  auto in = rp::load_machine("intrepid");
+  for (int p : {8, 64, 512, 1024, 32768}) EXPECT_FALSE(rp::nic_can_bind(in, rp::allocate(in, p))) << p;
+  const auto a512 = rp::allocate(in, 512);
+  in.nic.bandwidth.si = 2.5e9;  // less than 6 x 425 MB/s
+  EXPECT_TRUE(rp::nic_can_bind(in, a512));
+  in.nic.bandwidth.si = 2.55e9;
+  in.nic.sharing = rp::Sharing::Shared;  // both directions share it: needs 2 x 2.55 GB/s
+  EXPECT_TRUE(rp::nic_can_bind(in, a512));
+  in.nic.bandwidth.si = 5.1e9;
+  EXPECT_FALSE(rp::nic_can_bind(in, a512));
+  in.nic.sharing = rp::Sharing::FatPipe;  // a per-flow cap: binds only below one link's bandwidth
+  in.nic.bandwidth.si = 425e6;
+  EXPECT_FALSE(rp::nic_can_bind(in, a512));
+  in.nic.bandwidth.si = 400e6;
+  EXPECT_TRUE(rp::nic_can_bind(in, a512));
+  const auto ja = rp::load_machine("jaguar");  // SeaStar 2 GB/s for 12 cores < 6 x 4.8 GB/s
+  EXPECT_TRUE(rp::nic_can_bind(ja, rp::allocate(ja, 120)));
+  for (const char* flat : {"lens", "eureka"}) {  // the NIC is a cluster node's only link
+    const auto m = rp::load_machine(flat);
+    EXPECT_TRUE(rp::nic_can_bind(m, rp::allocate(m, 32))) << flat;
+  }
+  // Expected routes keep the NIC's latency and say whether the solver sees it.
+  const auto r = rp::expected_route(rp::load_machine("intrepid"), rp::allocate(rp::load_machine("intrepid"), 512), 0, 1);
+  ASSERT_EQ(r.size(), 3u);
+  EXPECT_FALSE(r.front().in_solver);
+  EXPECT_TRUE(r[1].in_solver);
+  EXPECT_DOUBLE_EQ(r.front().latency + r[1].latency + r.back().latency, 0.4e-6 + 90e-9);
+}
+
 TEST(RunFiles, EditedAllocationIsRejected) {
   const auto m = rp::load_machine("lens");
   const auto dir = std::filesystem::temp_directory_path() / "radixk-runfiles-edit";

@@ -58,23 +58,29 @@ std::string check_routes(const rp::Machine& m, const rp::Allocation& a, const st
   for (const auto& [na, nb] : pairs) {
     const Actual got = route_of(na, nb);
     const std::string where = rp::host_name(na) + " -> " + rp::host_name(nb) + ": ";
-    double sum = 0;
+    // A NIC that cannot bind is charged as latency only (not a link of the route).
+    const bool nic_links = rp::nic_can_bind(m, a);
+    double sum = na == nb || nic_links ? 0 : 2 * m.nic.latency.si;
     for (const auto& name : got.names) sum += sg4::Link::by_name(name)->get_latency();
     if (!close(sum, got.latency)) err << where << "route latency " << got.latency << " != sum of links " << sum << "\n";
     if (!predict_names) continue;
     const auto want = rp::expected_route(m, a, na, nb);
     std::vector<std::string> want_names;
+    std::vector<double> want_bw;
     double want_lat = 0;
     for (const auto& l : want) {
-      want_names.push_back(l.name);
+      if (l.in_solver) {
+        want_names.push_back(l.name);
+        want_bw.push_back(l.bandwidth);
+      }
       want_lat += l.latency;
     }
     if (got.names != want_names)
       err << where << "links [" << join(got.names) << "], expected [" << join(want_names) << "]\n";
     else
-      for (std::size_t i = 0; i < want.size(); ++i)
-        if (!close(got.bandwidths[i], want[i].bandwidth))
-          err << where << want[i].name << " bandwidth " << got.bandwidths[i] << " != " << want[i].bandwidth << "\n";
+      for (std::size_t i = 0; i < want_names.size(); ++i)
+        if (!close(got.bandwidths[i], want_bw[i]))
+          err << where << want_names[i] << " bandwidth " << got.bandwidths[i] << " != " << want_bw[i] << "\n";
     if (!close(got.latency, want_lat)) err << where << "latency " << got.latency << " != " << want_lat << "\n";
     if (a.kind == rp::TopologyKind::Torus && na != nb) {
       // Hop count = shortest distance in the Boost graph, and = network_hops().
@@ -82,7 +88,7 @@ std::string check_routes(const rp::Machine& m, const rp::Allocation& a, const st
       boost::breadth_first_search(net.graph, boost::vertex(na, net.graph),
                                   boost::visitor(boost::make_bfs_visitor(
                                       boost::record_distances(dist.data(), boost::on_tree_edge()))));
-      const std::size_t hops = got.names.size() - 2;  // minus the two NIC links
+      const std::size_t hops = got.names.size() - (nic_links ? 2 : 0);  // minus the two NIC links
       if (hops != dist[nb] || hops != rp::network_hops(a, na, nb))
         err << where << hops << " hops, graph distance " << dist[nb] << ", network_hops "
             << rp::network_hops(a, na, nb) << "\n";
@@ -143,13 +149,15 @@ TEST(Routes, Intrepid512TorusDimensionOrderedWithWrap) {
     for (std::size_t i = 0; i < 512; i += 37)
       for (std::size_t j = 3; j < 512; j += 41) pairs.emplace_back(i, j);
     std::string err = check_routes(m, a, pairs, true);
+    // The DMA engine (2.55 GB/s per direction) carries what 6 links of 425 MB/s carry: it can
+    // never be the bottleneck, so it is latency only (0.2 us each end) and no link of the route.
+    if (rp::nic_can_bind(m, a)) err += "intrepid's NIC should not bind\n";
     // 0 -> 7 takes the wrap-around link (1 hop), not 7 hops; 0.2 us per NIC + 90 ns per hop.
-    err += check_one({"nic-node-0_UP", "network_link_from_7_to_0_DOWN", "nic-node-7_DOWN"}, route_of(0, 7),
-                     0.4e-6 + 90e-9);
+    err += check_one({"network_link_from_7_to_0_DOWN"}, route_of(0, 7), 0.4e-6 + 90e-9);
     // (0,0,0) -> (4,4,4): 12 hops, x then y then z.
     const Actual far = route_of(0, 292);
-    if (far.names.size() != 14 || far.names[1] != "network_link_from_0_to_1_UP" ||
-        far.names[5] != "network_link_from_4_to_12_UP" || far.names[12] != "network_link_from_228_to_292_UP")
+    if (far.names.size() != 12 || far.names[0] != "network_link_from_0_to_1_UP" ||
+        far.names[4] != "network_link_from_4_to_12_UP" || far.names[11] != "network_link_from_228_to_292_UP")
       err += "0 -> 292: unexpected links [" + join(far.names) + "]\n";
     if (!close(far.latency, 0.4e-6 + 12 * 90e-9)) err += "0 -> 292: latency " + std::to_string(far.latency) + "\n";
     err += check_one({"loopback-node-5"}, route_of(5, 5), 0.5e-6);
@@ -163,12 +171,11 @@ TEST(Routes, Intrepid64MeshHasNoWrapAround) {
   in_child(m, a, [&] {
     std::string err = check_routes(m, a, all_pairs(a.nodes), true);
     // 0 -> 3 goes the long way (3 hops): there is no wrap link in a mesh.
-    err += check_one({"nic-node-0_UP", "network_link_from_0_to_1_UP", "network_link_from_1_to_2_UP",
-                      "network_link_from_2_to_3_UP", "nic-node-3_DOWN"},
+    err += check_one({"network_link_from_0_to_1_UP", "network_link_from_1_to_2_UP", "network_link_from_2_to_3_UP"},
                      route_of(0, 3), 0.4e-6 + 3 * 90e-9);
     // 63 -> 0 comes back dimension-ordered (x first), not along the reverse of 0 -> 63.
     const Actual back = route_of(63, 0);
-    if (back.names.size() != 11 || back.names[1] != "network_link_from_62_to_63_DOWN")
+    if (back.names.size() != 9 || back.names[0] != "network_link_from_62_to_63_DOWN")
       err += "63 -> 0: unexpected links [" + join(back.names) + "]\n";
     return err;
   });

@@ -158,7 +158,19 @@ struct RouteLink {
   double bandwidth = 0;  ///< B/s
   double latency = 0;    ///< s
   Sharing sharing = Sharing::Shared;  ///< FatPipe: flows do not share it (each gets the bandwidth)
+  /// False for a NIC that can never be a bottleneck (nic_can_bind): its latency is charged
+  /// but the generated platform leaves the link out of the route, so SimGrid's solver never
+  /// sees it.
+  bool in_solver = true;
 };
+/// Whether a node's NIC can limit its traffic in this allocation. In a direct network (torus,
+/// mesh) every byte a node injects leaves on one of its outgoing network links (at most 2 per
+/// dimension longer than 1) and every byte it receives arrives on one of as many incoming
+/// links; if the NIC carries at least that much (split duplex: per direction; shared: both
+/// directions together; fat pipe: one link's bandwidth per flow), it can never be the
+/// bottleneck and max-min rates are the same without it. Intrepid: 6 x 425 MB/s = the DMA
+/// engine's 2.55 GB/s. Flat networks: always true (the NIC is the node's only link).
+bool nic_can_bind(const Machine& machine, const Allocation& alloc);
 /// The route the generated platform gives a message from node a to node b (torus, mesh and
 /// flat topologies; fat tree and dragonfly routes are SimGrid's own and not predicted here).
 std::vector<RouteLink> expected_route(const Machine& machine, const Allocation& alloc, std::size_t node_a,
