@@ -8,6 +8,7 @@ add_library(radixk_models
   src/camera.cpp
   src/kd_partition.cpp
   src/raycast.cpp
+  src/footprint.cpp
 )
 add_library(radixk::models ALIAS radixk_models)
 set_target_properties(radixk_models PROPERTIES EXPORT_NAME models OUTPUT_NAME radixk_models)

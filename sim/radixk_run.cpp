@@ -5,8 +5,9 @@
 //
 // Every rank generates its own input (models/): a synthetic image, or with
 // --workload volume its kd block of the volume rendered into an encoded
-// image (--payload modeled: only the block's projected footprint, no
-// pixels); all ranks composite with radixk::mpi::Compositor, and rank 0 prints a summary and
+// image (--payload modeled: only the block's footprint, no pixels: the
+// projected hulls of its sub-bricks the transfer function may make visible,
+// models/footprint.hpp); all ranks composite with radixk::mpi::Compositor, and rank 0 prints a summary and
 // writes the results. Invariants are checked on every run and fail the run
 // (exit 3) when violated: bytes sent == bytes received, every final pixel
 // owned by exactly one rank, and with --check the gathered image equals the
@@ -31,6 +32,7 @@
 #include "radixk/imageio.hpp"
 #include "radixk/ktable_json.hpp"
 #include "radixk/models/camera.hpp"
+#include "radixk/models/footprint.hpp"
 #include "radixk/models/kd_partition.hpp"
 #include "radixk/models/raycast.hpp"
 #include "radixk/models/synthetic.hpp"
@@ -85,6 +87,7 @@ struct Options {
   bool check = false;
   bool quiet = false;
   models::VolumeOptions volume;  // --workload volume (zoom and seed copied from above)
+  int footprint_brick = models::kFootprintBrick;  // --workload volume: 0 = the block's convex hull
 };
 
 // This rank's part of the volume workload: the scene, camera, kd tree (O(p)
@@ -112,6 +115,7 @@ nlohmann::json volume_json(const Options& opt, const VolumeRank& v) {
   j["zoom"] = opt.volume.zoom;
   j["projection"] = opt.volume.perspective ? "perspective" : "orthographic";
   j["step"] = opt.volume.step;
+  j["footprint_brick"] = opt.footprint_brick;
   return j;
 }
 
@@ -234,8 +238,6 @@ int run(MPI_Comm comm, const Options& opt, const ImageSize& size, ComposeConfig 
     // Rank r renders kd block r; the order is the kd tree's for this view.
     vol = std::make_unique<VolumeRank>(opt.volume, size, !modeled, p, rank);
     order = vol->kd.order(vol->camera);
-    const Box box = vol->camera.screen_box(vol->block);
-    if (!box.empty()) boxes.push_back(box);
   } else {
     models::validate(sp);
     order = VisibilityOrder::from_name(opt.order, p, opt.seed);
@@ -251,15 +253,30 @@ int run(MPI_Comm comm, const Options& opt, const ImageSize& size, ComposeConfig 
   mpi::Compositor<F> comp(nullptr, modeled ? &shared : nullptr);
   EncodedImage<F> input;
   const double g0 = MPI_Wtime();
-  if (volume && modeled) {
-    // No rendering: the block's projected footprint, row by row, all "nonempty".
-    const models::Camera::Footprint fp = vol->camera.screen_footprint(vol->block);
-    encode_index_only_rows(size, fp.box.y0, fp.rows, input);
-  } else if (volume) {
-    if constexpr (std::is_same<F, RGBA32F>::value) {
-      const models::VolumeGrid data = vol->scene.data(models::with_ghost(vol->block, vol->scene.dims, 1));
+  if (volume) {
+    // The rank's box, in both payloads: the bounding box of its footprint,
+    // the projected hulls of the sub-bricks of its block that the transfer
+    // function may make visible (it holds its block's voxels; models/
+    // footprint.hpp). --footprint-brick 0, or a raw file whose value range
+    // is not known (modeled payload, no --range, no sidecar range), gets the
+    // block's convex hull (Camera::screen_footprint).
+    models::VolumeGrid data;
+    models::RowSpans fp;
+    if (opt.footprint_brick == 0 || (modeled && !vol->scene.range_known)) {
+      fp = models::hull_footprint(vol->camera, vol->block);
+    } else {
+      data = vol->scene.data(models::with_ghost(vol->block, vol->scene.dims, 1));
+      fp = models::visible_footprint(vol->camera, vol->scene.tf, data, vol->block, opt.footprint_brick);
+    }
+    if (opt.footprint_brick == 0 && !modeled)
+      data = vol->scene.data(models::with_ghost(vol->block, vol->scene.dims, 1));
+    if (!fp.box.empty()) boxes.push_back(fp.box);
+    if (modeled) {
+      // No rendering: the footprint's spans, all "nonempty".
+      encode_index_only_spans(size, fp.box.y0, fp.row_start, fp.spans, input);
+    } else if constexpr (std::is_same<F, RGBA32F>::value) {
       const models::RayCaster caster(vol->camera, vol->scene.tf, opt.volume.step);
-      caster.render_block(data, vol->block, input);
+      caster.render_block(data, vol->block, boxes, input);  // nothing lit outside the footprint
     } else {
       throw Error("--workload volume renders rgba32f");  // make_setup rejects this first
     }
@@ -398,6 +415,12 @@ int main(int argc, char** argv) {
   app.add_flag("--quiet", opt.quiet, "no summary on the terminal");
   auto* vg = app.add_option_group("volume", "--workload volume: data, transfer function, camera");
   models::add_volume_options(*vg, opt.volume, false, "--volume", "--raw-dims", "--raw-type");
+  vg->add_option("--footprint-brick", opt.footprint_brick,
+                 "sub-brick edge (voxels) of the footprint that sets each rank's box and the modeled payload's "
+                 "spans: the hulls of the sub-bricks the transfer function may make visible; 0 = the whole "
+                 "block's convex hull")
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
   int code = 0;
   try {
     try {

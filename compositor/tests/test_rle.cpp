@@ -312,6 +312,44 @@ TEST(Rle, IndexOnlyRowsMatchesTheRealIndexOfThoseSpans) {
   EXPECT_THROW(encode_index_only_rows(ImageSize{4, 4}, 0, {{3, 2}}, bad), Error);
 }
 
+TEST(Rle, IndexOnlySpansMatchesTheRealIndexOfThoseSpans) {
+  std::mt19937_64 rng(9);
+  for (int iter = 0; iter < 100; ++iter) {
+    const ImageSize size{1 + static_cast<std::int64_t>(rng() % 50), 1 + static_cast<std::int64_t>(rng() % 50)};
+    const std::int64_t y0 = static_cast<std::int64_t>(rng() % static_cast<std::uint64_t>(size.height));
+    const std::int64_t n = 1 + static_cast<std::int64_t>(rng() % static_cast<std::uint64_t>(size.height - y0));
+    std::vector<std::size_t> start{0};
+    std::vector<std::pair<std::int64_t, std::int64_t>> spans;
+    Raster<RGBA32F> img(size);  // nonempty exactly on the spans
+    for (std::int64_t i = 0; i < n; ++i) {
+      std::int64_t x = static_cast<std::int64_t>(rng() % 3);  // spans may touch (x == previous end)
+      while (x < size.width && rng() % 4 != 0) {
+        const std::int64_t e = std::min(size.width, x + 1 + static_cast<std::int64_t>(rng() % 6));
+        spans.emplace_back(x, e);
+        for (std::int64_t c = x; c < e; ++c) img.at(c, y0 + i) = {0.1f, 0.1f, 0.1f, 0.3f};
+        x = e + static_cast<std::int64_t>(rng() % 4);
+      }
+      start.push_back(spans.size());
+    }
+    EncodedImage<RGBA32F> real, modeled;
+    encode(img, {Box{0, 0, size.width, size.height}}, real);
+    encode_index_only_spans(size, y0, start, spans, modeled);
+    EXPECT_EQ(real.runs(), modeled.runs());
+    EXPECT_EQ(real.npixels(), modeled.npixels());
+    EXPECT_EQ(modeled.pixel_capacity(), 0u);
+  }
+  EncodedImage<RGBA32F> bad, none;
+  using S = std::vector<std::pair<std::int64_t, std::int64_t>>;
+  EXPECT_THROW(encode_index_only_spans(ImageSize{4, 4}, 3, {0, 1, 2}, S{{0, 1}, {0, 1}}, bad), Error);  // rows out
+  EXPECT_THROW(encode_index_only_spans(ImageSize{4, 4}, 0, {0, 1}, S{{2, 5}}, bad), Error);             // too wide
+  EXPECT_THROW(encode_index_only_spans(ImageSize{4, 4}, 0, {0, 1}, S{{2, 2}}, bad), Error);             // empty span
+  EXPECT_THROW(encode_index_only_spans(ImageSize{4, 4}, 0, {0, 2}, S{{2, 3}, {0, 1}}, bad), Error);     // unsorted
+  EXPECT_THROW(encode_index_only_spans(ImageSize{4, 4}, 0, {0, 2}, S{{0, 3}, {2, 4}}, bad), Error);     // overlap
+  EXPECT_THROW(encode_index_only_spans(ImageSize{4, 4}, 0, {0, 1}, S{{0, 1}, {2, 3}}, bad), Error);     // count
+  encode_index_only_spans(ImageSize{4, 4}, 0, {}, S{}, none);
+  EXPECT_EQ(none.npixels(), 0u);
+}
+
 TEST(Rle, ValidateIndexNamesTheProblem) {
   const std::vector<RunCount> sum_short{3, 2};
   EXPECT_THROW(validate_index(sum_short.data(), 2, 10, 2), Error);

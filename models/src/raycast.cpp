@@ -56,6 +56,22 @@ void TransferFunction::lookup(double v, double& r, double& g, double& b, double&
   sigma = (a.sigma == 0.0 && c.sigma == 0.0) ? 0.0 : a.sigma + w * (c.sigma - a.sigma);
 }
 
+bool TransferFunction::may_be_opaque(double vmin, double vmax) const {
+  if (!(vmin <= vmax)) return true;  // NaN (or a reversed range): assume the worst
+  // Interpolated values may leave [vmin, vmax] by a few ulps of the largest
+  // magnitude involved; t = (v - lo) * inv_ rounds too.
+  const double margin = 1e-12 * std::max({std::fabs(vmin), std::fabs(vmax), std::fabs(lo_), std::fabs(hi_)}) +
+                        1e-300;
+  const double t0 = (vmin - margin - lo_) * inv_ - 1e-9, t1 = (vmax + margin - lo_) * inv_ + 1e-9;
+  const TransferPoint* P = points_.data();
+  const std::size_t n = points_.size();
+  if (t0 <= P[0].t && P[0].sigma > 0.0) return true;          // the held first value
+  if (t1 >= P[n - 1].t && P[n - 1].sigma > 0.0) return true;  // the held last value
+  for (std::size_t i = 1; i < n; ++i)  // segment [P[i-1].t, P[i].t]: zero only if both ends are
+    if ((P[i - 1].sigma > 0.0 || P[i].sigma > 0.0) && t0 <= P[i].t && t1 >= P[i - 1].t) return true;
+  return false;
+}
+
 TransferFunction supernova_transfer_function() {
   return TransferFunction({
       {0.00, 0.00, 0.00, 0.00, 0.0},

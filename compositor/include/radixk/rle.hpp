@@ -425,6 +425,52 @@ void encode_index_only_rows(const ImageSize& size, std::int64_t y0,
   out.finish(n);
 }
 
+/// Index from several spans per row (CSR), every covered pixel nonempty; no
+/// pixel memory (the modeled payload of a union of projected hulls): row
+/// y0 + i has the spans spans[row_start[i] .. row_start[i + 1]), each
+/// [x0, x1) with 0 <= x0 < x1 <= width, ascending and disjoint (x0 >= the
+/// previous span's x1; touching spans are joined into one run). row_start
+/// has rows + 1 entries, ascending, the last one spans.size() (or is empty:
+/// no rows). O(rows + spans).
+template <class F>
+void encode_index_only_spans(const ImageSize& size, std::int64_t y0, const std::vector<std::size_t>& row_start,
+                             const std::vector<std::pair<std::int64_t, std::int64_t>>& spans, EncodedImage<F>& out) {
+  validate(size);
+  const std::int64_t rows = row_start.empty() ? 0 : static_cast<std::int64_t>(row_start.size()) - 1;
+  if (row_start.empty() ? !spans.empty() : (row_start.front() != 0 || row_start.back() != spans.size()))
+    throw Error("encode_index_only_spans: row_start must run from 0 to the " + std::to_string(spans.size()) +
+                " spans");
+  if (rows > 0 && (y0 < 0 || y0 + rows > size.height))
+    throw Error("encode_index_only_spans: rows " + std::to_string(y0) + " .. " + std::to_string(y0 + rows) +
+                " outside the " + to_string(size) + " image");
+  out.begin(size, full_range(size), 0);
+  RunWriter w(out.runs_mut());
+  std::uint64_t cur = 0, n = 0;
+  const std::uint64_t W = static_cast<std::uint64_t>(size.width);
+  for (std::int64_t i = 0; i < rows; ++i) {
+    const std::size_t b = row_start[static_cast<std::size_t>(i)], e = row_start[static_cast<std::size_t>(i) + 1];
+    if (e < b) throw Error("encode_index_only_spans: row_start is not ascending at row " + std::to_string(y0 + i));
+    std::int64_t prev = 0;
+    for (std::size_t j = b; j < e; ++j) {
+      const auto& s = spans[j];
+      if (s.first < prev || s.second > size.width || s.first >= s.second)
+        throw Error("encode_index_only_spans: span [" + std::to_string(s.first) + ", " + std::to_string(s.second) +
+                    ") of row " + std::to_string(y0 + i) + " is empty, not inside [0, " +
+                    std::to_string(size.width) + ") or not after the previous span (which ends at " +
+                    std::to_string(prev) + ")");
+      prev = s.second;
+      const std::uint64_t start = static_cast<std::uint64_t>(y0 + i) * W + static_cast<std::uint64_t>(s.first);
+      const std::uint64_t len = static_cast<std::uint64_t>(s.second - s.first);
+      w.empty(start - cur);
+      w.full(len);
+      n += len;
+      cur = start + len;
+    }
+  }
+  w.empty(size.pixels() - cur);
+  out.finish(n);
+}
+
 /// Joins pieces whose extents are adjacent and ascending (empty extents
 /// are skipped) into one image over their union. Pixels are copied (not
 /// with PayloadWork::index_only).

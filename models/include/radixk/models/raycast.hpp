@@ -64,6 +64,11 @@ class TransferFunction {
   /// Colour and extinction at value v. Exactly sigma 0 where the
   /// surrounding points both have sigma 0 (empty space stays empty).
   void lookup(double v, double& r, double& g, double& b, double& sigma) const;
+  /// Conservative: false only if lookup gives sigma exactly 0 for every
+  /// value in [vmin, vmax] (so a sample whose value lies there adds
+  /// nothing). The interval is widened by a small relative margin against
+  /// the rounding of trilinear interpolation and of t; NaN gives true.
+  bool may_be_opaque(double vmin, double vmax) const;
 
  private:
   std::vector<TransferPoint> points_;

@@ -114,6 +114,10 @@ struct VolumeScene {
   Dims3 dims;
   double lo = 0.0, hi = 1.0;
   bool range_measured = false;  ///< lo, hi come from a pass over the raw file
+  /// lo, hi are the data's real range (procedural: [0, 1] or --range; raw:
+  /// --range, the sidecar's, or measured); false only for a raw file whose
+  /// range was not needed (then the transfer function's range is a guess).
+  bool range_known = true;
   std::string tf_name;
   TransferFunction tf = supernova_transfer_function();
   CameraParams camera;
@@ -155,6 +159,8 @@ inline VolumeScene make_volume_scene(const VolumeOptions& o, const ImageSize& im
     s.lo = r[0];
     s.hi = r[1] > r[0] ? r[1] : r[0] + 1.0;
     s.range_measured = true;
+  } else if (s.use_raw) {
+    s.range_known = false;
   }
   if (s.tf_name == "supernova") s.tf = supernova_transfer_function().with_range(s.lo, s.hi);
   else if (s.tf_name == "ramp") s.tf = ramp_transfer_function(s.lo, s.hi);
