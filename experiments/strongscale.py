@@ -7,17 +7,20 @@ visibility order comes from the kd tree and the view direction) at three
 zoom levels, composited with the paper's settings: k from each machine's
 target-k table (`--k auto`) and load balancing by the paper's rule (`--lb
 auto`: balance when p <= 512 and L > the machine's threshold). Payload
-modeled: no rendering; each rank's bounding box and per-row coverage come
-from projecting its block's 8 corners (convex hull per scanline), so the
-messages are those of the block footprints (slightly larger than a real
-render's, whose boxes have empty pixels inside). Rendering is not part of
+modeled: no rendering; each rank's bounding box and per-row spans are the
+union of the projected convex hulls of its block's 4^3-voxel sub-bricks that
+the transfer function may make visible (models/footprint.hpp: each rank
+evaluates its block's voxels, about 7 s per simulation at 256^3), so the
+messages are those of the visible footprints (about 1.3-1.4x a real
+render's bytes at 1 MP, 128^3; the whole block's hull, --footprint-brick 0,
+gave about 4x). Rendering is not part of
 the time: `total_s` is the composite alone. The image and the volume are
 fixed while p grows (strong scaling); per machine we report compositing
 time vs p.
 
 Variants:
   --quick   p in {8, 16, 32, 64}, all four machines, 64 MP, zoom 1.0, 1.5,
-            2.0 (48 simulations, a few minutes with 1-2 jobs)
+            2.0 (48 simulations, about 6 minutes with 1 job)
   (full)    each machine's Table 1 rows (p = 8 .. 32K on intrepid and
             jaguar, 8 .. 128 on lens and eureka), same sizes and zooms.
             Many hours above p = 64 (see experiments/README.md, study 1);
@@ -160,8 +163,9 @@ def report(out, args, pts, rows, machines, procs, sizes, zooms):
     L.append("Setup: radixk-sim `--workload volume` (procedural supernova-like field, %s voxels, kd-partitioned "
              "into p blocks, rank r = block r, visibility order from the kd tree and the default view), %s MP, "
              "zoom %s, `--k auto` (each machine's Table 1; 64 MP uses its 32 MP column), `--lb auto` (the "
-             "paper's rule), payload `%s` (modeled: each rank's box and per-row coverage are its block's "
-             "projected convex hull, no pixels rendered). Time = radixk's `total_s` (the composite; rendering "
+             "paper's rule), payload `%s` (modeled: each rank's box and row spans are the union of the projected "
+             "convex hulls of its block's 4^3 sub-bricks the transfer function may make visible, no pixels "
+             "rendered). Time = radixk's `total_s` (the composite; rendering "
              "is not part of it and not charged). Process counts: %s.\n"
              % (args.volume, ",".join(map(str, sizes)), ", ".join("%g" % z for z in zooms), args.payload,
                 "; ".join("%s %s" % (m, ",".join(map(str, procs[m]))) for m in machines)))

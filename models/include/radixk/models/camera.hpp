@@ -111,7 +111,9 @@ class Camera {
   /// centres), rounded outwards as in screen_box. So every pixel a render of
   /// the block can make nonempty is inside its row's span (tested against
   /// RayCaster). A perspective block reaching behind the eye gets full rows.
-  /// O(rows): the modeled payload's per-row coverage.
+  /// O(rows). The modeled payload's coverage is the union of these over the
+  /// block's visible sub-bricks (footprint.hpp; this alone with
+  /// radixk-run --footprint-brick 0).
   struct Footprint {
     Box box;
     std::vector<std::pair<std::int64_t, std::int64_t>> rows;
