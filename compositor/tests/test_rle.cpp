@@ -283,35 +283,6 @@ TEST(Rle, IndexOnlyEncodingMatchesTheRealIndexForDenseBoxes) {
   }
 }
 
-TEST(Rle, IndexOnlyRowsMatchesTheRealIndexOfThoseSpans) {
-  std::mt19937_64 rng(5);
-  for (int iter = 0; iter < 100; ++iter) {
-    const ImageSize size{1 + static_cast<std::int64_t>(rng() % 50), 1 + static_cast<std::int64_t>(rng() % 50)};
-    const std::int64_t y0 = static_cast<std::int64_t>(rng() % static_cast<std::uint64_t>(size.height));
-    const std::int64_t n = 1 + static_cast<std::int64_t>(rng() % static_cast<std::uint64_t>(size.height - y0));
-    std::vector<std::pair<std::int64_t, std::int64_t>> rows;
-    Raster<RGBA32F> img(size);  // nonempty exactly on the spans
-    for (std::int64_t i = 0; i < n; ++i) {
-      std::int64_t a = static_cast<std::int64_t>(rng() % static_cast<std::uint64_t>(size.width + 1));
-      std::int64_t b = static_cast<std::int64_t>(rng() % static_cast<std::uint64_t>(size.width + 1));
-      if (a > b) std::swap(a, b);
-      if (rng() % 5 == 0) b = a;  // empty rows too
-      rows.emplace_back(a, b);
-      for (std::int64_t x = a; x < b; ++x) img.at(x, y0 + i) = {0.1f, 0.1f, 0.1f, 0.3f};
-    }
-    EncodedImage<RGBA32F> real, modeled;
-    encode(img, {Box{0, 0, size.width, size.height}}, real);
-    encode_index_only_rows(size, y0, rows, modeled);
-    EXPECT_EQ(real.runs(), modeled.runs());
-    EXPECT_EQ(real.npixels(), modeled.npixels());
-    EXPECT_EQ(modeled.pixel_capacity(), 0u);
-  }
-  EncodedImage<RGBA32F> bad;
-  EXPECT_THROW(encode_index_only_rows(ImageSize{4, 4}, 3, {{0, 1}, {0, 1}}, bad), Error);
-  EXPECT_THROW(encode_index_only_rows(ImageSize{4, 4}, 0, {{2, 5}}, bad), Error);
-  EXPECT_THROW(encode_index_only_rows(ImageSize{4, 4}, 0, {{3, 2}}, bad), Error);
-}
-
 TEST(Rle, IndexOnlySpansMatchesTheRealIndexOfThoseSpans) {
   std::mt19937_64 rng(9);
   for (int iter = 0; iter < 100; ++iter) {

@@ -101,7 +101,9 @@ void check_shape(const RowSpans& fp, const Box& outer) {
   std::int64_t x0 = fp.box.x1, x1 = fp.box.x0;
   for (std::size_t r = 0; r + 1 < fp.row_start.size(); ++r) {
     ASSERT_LE(fp.row_start[r], fp.row_start[r + 1]);
-    if (r == 0 || r + 2 == fp.row_start.size()) ASSERT_LT(fp.row_start[r], fp.row_start[r + 1]) << "empty end row";
+    if (r == 0 || r + 2 == fp.row_start.size()) {
+      ASSERT_LT(fp.row_start[r], fp.row_start[r + 1]) << "empty end row";
+    }
     std::int64_t prev = fp.box.x0 - 1;
     for (std::size_t i = fp.row_start[r]; i < fp.row_start[r + 1]; ++i) {
       ASSERT_LT(prev, fp.spans[i].first);
@@ -150,7 +152,9 @@ TEST(Footprint, TransferFunctionMayBeOpaque) {
     double r, g, b, sigma;
     for (const TransferFunction* tf : {&sn, &gap}) {
       tf->lookup(v, r, g, b, sigma);
-      if (sigma > 0.0) ASSERT_TRUE(tf->may_be_opaque(v, v)) << v;
+      if (sigma > 0.0) {
+        ASSERT_TRUE(tf->may_be_opaque(v, v)) << v;
+      }
     }
   }
 }

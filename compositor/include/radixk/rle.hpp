@@ -390,41 +390,6 @@ void encode_index_only(const ImageSize& size, const std::vector<Box>& boxes, Enc
   out.finish(n);
 }
 
-/// Index from one span per row, every covered pixel nonempty; no pixel
-/// memory (the modeled payload of a footprint that is not a union of
-/// boxes, e.g. a projected volume block): rows[i] = [x0, x1) of row y0 + i,
-/// 0 <= x0 <= x1 <= width (x0 == x1: nothing in that row).
-template <class F>
-void encode_index_only_rows(const ImageSize& size, std::int64_t y0,
-                            const std::vector<std::pair<std::int64_t, std::int64_t>>& rows, EncodedImage<F>& out) {
-  validate(size);
-  if (!rows.empty() && (y0 < 0 || y0 + static_cast<std::int64_t>(rows.size()) > size.height))
-    throw Error("encode_index_only_rows: rows " + std::to_string(y0) + " .. " +
-                std::to_string(y0 + static_cast<std::int64_t>(rows.size())) + " outside the " + to_string(size) +
-                " image");
-  out.begin(size, full_range(size), 0);
-  RunWriter w(out.runs_mut());
-  std::uint64_t cur = 0, n = 0;
-  const std::uint64_t W = static_cast<std::uint64_t>(size.width);
-  for (std::size_t i = 0; i < rows.size(); ++i) {
-    const auto& s = rows[i];
-    if (s.first < 0 || s.second > size.width || s.first > s.second)
-      throw Error("encode_index_only_rows: span [" + std::to_string(s.first) + ", " + std::to_string(s.second) +
-                  ") of row " + std::to_string(y0 + static_cast<std::int64_t>(i)) + " is not inside [0, " +
-                  std::to_string(size.width) + ")");
-    if (s.first == s.second) continue;
-    const std::uint64_t start = static_cast<std::uint64_t>(y0 + static_cast<std::int64_t>(i)) * W +
-                                static_cast<std::uint64_t>(s.first);
-    const std::uint64_t len = static_cast<std::uint64_t>(s.second - s.first);
-    w.empty(start - cur);
-    w.full(len);
-    n += len;
-    cur = start + len;
-  }
-  w.empty(size.pixels() - cur);
-  out.finish(n);
-}
-
 /// Index from several spans per row (CSR), every covered pixel nonempty; no
 /// pixel memory (the modeled payload of a union of projected hulls): row
 /// y0 + i has the spans spans[row_start[i] .. row_start[i + 1]), each
