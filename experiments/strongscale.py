@@ -45,22 +45,21 @@ import time
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 
-from radixk_exp import paper, study, sweep  # noqa: E402
+from radixk_exp import paper, study, sweep, volume  # noqa: E402
 from radixk_exp.study import num  # noqa: E402
 
 MACHINES = ("intrepid", "jaguar", "lens", "eureka")
-QUICK_PROCS = [8, 16, 32, 64]
-ZOOMS = (1.0, 1.5, 2.0)  # the paper's middle level is 1.5; the outer two are ours (models/camera.hpp)
+QUICK_PROCS = list(volume.QUICK_PROCS)
+ZOOMS = volume.ZOOMS  # the paper's middle level is 1.5; the outer two are ours (models/camera.hpp)
 
 
-def build_points(machines, procs, sizes, zooms, volume, payload):
+def build_points(machines, procs, sizes, zooms, vol, payload):
     pts = []
     for m in machines:
         for p in procs[m]:
             for mp in sizes:
                 for z in zooms:
-                    pts.append({"machine": m, "procs": p, "megapixels": mp, "workload": "volume",
-                                "volume": volume, "zoom": z, "k": "auto", "lb": "auto", "payload": payload})
+                    pts.append(volume.point(m, p, megapixels=mp, zoom=z, volume=vol, payload=payload))
     return pts
 
 
@@ -217,7 +216,8 @@ def main(argv=None):
     ap.add_argument("--procs", help="comma list of p for every machine (default: the paper's rows; quick 8..64)")
     ap.add_argument("--sizes", help="comma list of image sizes in MP (default 64)")
     ap.add_argument("--zooms", help="comma list of zoom levels (default 1.0,1.5,2.0)")
-    ap.add_argument("--volume", default="256", help="procedural volume resolution N or NXxNYxNZ (default 256)")
+    ap.add_argument("--volume", default=volume.VOLUME,
+                    help="procedural volume resolution N or NXxNYxNZ (default %s)" % volume.VOLUME)
     study.common_args(ap)
     args = ap.parse_args(argv)
     args.argv = list(sys.argv[1:] if argv is None else argv)
@@ -237,7 +237,7 @@ def main(argv=None):
         procs = {m: list(QUICK_PROCS) for m in machines}
     else:
         procs = {m: sorted(ptab[m]) for m in machines}
-    sizes = [num(s) for s in (study.parse_list(args.sizes, float) if args.sizes else [64])]
+    sizes = [num(s) for s in (study.parse_list(args.sizes, float) if args.sizes else [volume.MEGAPIXELS])]
     zooms = [float(z) for z in (study.parse_list(args.zooms, float) if args.zooms else ZOOMS)]
 
     pts = build_points(machines, procs, sizes, zooms, args.volume, args.payload)

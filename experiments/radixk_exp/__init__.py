@@ -8,6 +8,7 @@ Modules:
              a stable hash of each run point's options)
   paper   -- the paper's target-k tables and the k factoring rule
   phases  -- reading radixk's per-rank phase log (phases.csv)
+  volume  -- the volume workload's settings (studies 5 and 6)
 """
 
-__all__ = ["sweep", "paper", "phases"]
+__all__ = ["sweep", "paper", "phases", "volume"]
