@@ -90,8 +90,9 @@ struct Options {
   int footprint_brick = models::kFootprintBrick;  // --workload volume: 0 = the block's convex hull
 };
 
-// This rank's part of the volume workload: the scene, camera, kd tree (O(p)
-// only for the order) and its own block. Built per rank, nothing shared.
+// This rank's part of the volume workload: the scene, camera, kd tree (not
+// stored: blocks and the visibility order are walked from the root in
+// O(log p)) and its own block. Built per rank, nothing shared.
 struct VolumeRank {
   models::VolumeScene scene;
   models::Camera camera;
