@@ -40,7 +40,7 @@ endif()
 # compute costs; limit checks; smpirun of libradixk-run-smpi.so.
 if(RADIXK_BUILD_SMPI)
   add_executable(radixk-sim radixk_sim.cpp)
-  target_link_libraries(radixk-sim PRIVATE radixk_platforms radixk_models CLI11::CLI11 nlohmann_json::nlohmann_json)
+  target_link_libraries(radixk-sim PRIVATE radixk_platforms radixk_models radixk_ktable CLI11::CLI11 nlohmann_json::nlohmann_json)
   target_compile_definitions(radixk-sim PRIVATE
     RADIXK_RUN_SMPI_BUILD_PATH="$<TARGET_FILE:radixk-run-smpi>"
     RADIXK_RUN_SMPI_INSTALL_PATH="${CMAKE_INSTALL_FULL_LIBDIR}/libradixk-run-smpi.so")

@@ -24,6 +24,7 @@
 #include <string>
 #include <vector>
 
+#include "radixk/ktable_json.hpp"
 #include "radixk/models/cost_model.hpp"
 #include "radixk/models/cost_model_machine.hpp"
 #include "radixk/platforms/machine.hpp"
@@ -144,9 +145,14 @@ int main(int argc, char** argv) {
     // Compute costs for this machine's CPU.
     std::vector<std::string> args = app.remaining();
     args.insert(args.end(), {"--format", format, "--payload", payload, "--json", run_dir + "/run.json"});
-    bool has_machine_table = false;
-    for (const auto& a : args) has_machine_table = has_machine_table || a == "--machine" || a == "--ktable";
-    if (!has_machine_table && !m.target_k_table.empty()) args.insert(args.end(), {"--machine", m.target_k_table});
+    // Which target-k table radixk-run uses: the machine's (by name) unless --ktable gives a file;
+    // from a file with several tables (the paper's, say), the one named after the machine.
+    std::string ktable_file;
+    for (std::size_t i = 0; i + 1 < args.size(); ++i)
+      if (args[i] == "--ktable") ktable_file = args[i + 1];
+    const bool several = !ktable_file.empty() && radixk::load_ktables_json_file(ktable_file).size() > 1;
+    if ((ktable_file.empty() || several) && !m.target_k_table.empty())
+      args.insert(args.end(), {"--machine", m.target_k_table});
     json costs_doc;
     if (!no_costs) {
       const radixk::models::HostCalibration cal = calibration.empty() ? radixk::models::load_default_calibration()

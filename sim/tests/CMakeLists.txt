@@ -173,6 +173,14 @@ if(TARGET radixk-sim)
   add_test(NAME modeled_matches_real
            COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/modeled_vs_real.py --sim $<TARGET_FILE:radixk-sim>)
   set_tests_properties(modeled_matches_real PROPERTIES LABELS golden TIMEOUT 900)
+  # A --ktable file with several tables (the paper's): radixk-sim picks the one named after
+  # the machine. eureka p = 16 at 4 MP is 8 (8x2); lens's table would say 16.
+  add_test(NAME sim_ktable_file_with_several_tables
+           COMMAND $<TARGET_FILE:radixk-sim> --machine eureka --procs 16 --megapixels 4 --k auto --lb off
+                   --payload modeled --ktable ${PROJECT_SOURCE_DIR}/compositor/data/target_k_tables.json
+                   --run-dir ${CMAKE_CURRENT_BINARY_DIR}/ktable-several)
+  set_tests_properties(sim_ktable_file_with_several_tables PROPERTIES LABELS sim TIMEOUT 120
+                       PASS_REGULAR_EXPRESSION "k=\\[8,2\\]")
 endif()
 
 # --------------------------------------------------------------------------
