@@ -32,7 +32,6 @@ table fills row by row.
 
 import argparse
 import csv
-import math
 import os
 import sys
 import time

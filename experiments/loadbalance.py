@@ -136,16 +136,12 @@ def plain_y(ax):
 
 
 def plots(out, rows, machines):
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    ms = [m for m in machines if any(r["machine"] == m for r in rows)]
-    zooms = sorted({r["zoom"] for r in rows})
-    marks = ["o", "s", "^", "D"]
-    cols = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd"]
+    plt = study.pyplot()
+    ms, zooms = study.present(rows, machines)
+    marks, cols = study.MARKS, study.COLOURS
     # factor vs p
-    fig, axes = plt.subplots(1, len(ms), figsize=(4.2 * len(ms), 3.8), squeeze=False, constrained_layout=True)
-    for ax, m in zip(axes[0], ms):
+    fig, axes = study.machine_figure(plt, ms)
+    for ax, m in zip(axes, ms):
         for zi, z in enumerate(zooms):
             rr = [r for r in rows if r["machine"] == m and r["zoom"] == z]
             ax.scatter([r["procs"] * (1 + 0.04 * (zi - 0.5)) for r in rr], [r["factor"] for r in rr],
@@ -166,8 +162,8 @@ def plots(out, rows, machines):
     fig.savefig(os.path.join(out, "loadbalance_factor.png"), dpi=120)
     plt.close(fig)
     # factor vs L
-    fig, axes = plt.subplots(1, len(ms), figsize=(4.2 * len(ms), 3.8), squeeze=False, constrained_layout=True)
-    for ax, m in zip(axes[0], ms):
+    fig, axes = study.machine_figure(plt, ms)
+    for ax, m in zip(axes, ms):
         rr = [r for r in rows if r["machine"] == m]
         for zi, z in enumerate(zooms):
             q = [r for r in rr if r["zoom"] == z]

@@ -103,16 +103,12 @@ def slope(rr):
 
 
 def plot(out, rows, machines):
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = study.pyplot()
     from matplotlib.ticker import FormatStrFormatter, NullFormatter
-    ms = [m for m in machines if any(r["machine"] == m for r in rows)]
-    zooms = sorted({r["zoom"] for r in rows})
-    marks = ["o", "s", "^", "D"]
-    cols = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd"]
-    fig, axes = plt.subplots(1, len(ms), figsize=(4.2 * len(ms), 3.8), squeeze=False, constrained_layout=True)
-    for ax, m in zip(axes[0], ms):
+    ms, zooms = study.present(rows, machines)
+    marks, cols = study.MARKS, study.COLOURS
+    fig, axes = study.machine_figure(plt, ms)
+    for ax, m in zip(axes, ms):
         for zi, z in enumerate(zooms):
             rr = sorted((r for r in rows if r["machine"] == m and r["zoom"] == z), key=lambda r: r["procs"])
             if not rr:

@@ -19,6 +19,30 @@ def num(x):
     return int(x) if x.is_integer() else x
 
 
+# Plots: one panel per machine, one marker and colour per zoom level.
+MARKS = ("o", "s", "^", "D")
+COLOURS = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd")
+
+
+def pyplot():
+    """matplotlib.pyplot on the Agg backend (no display)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def present(rows, machines):
+    """The machines that have rows (in the given order) and the zoom levels, sorted."""
+    return [m for m in machines if any(r["machine"] == m for r in rows)], sorted({r["zoom"] for r in rows})
+
+
+def machine_figure(plt, ms):
+    """A row of panels, one per machine in ms: (fig, axes)."""
+    fig, axes = plt.subplots(1, len(ms), figsize=(4.2 * len(ms), 3.8), squeeze=False, constrained_layout=True)
+    return fig, list(axes[0])
+
+
 def run(points, out, runs, args, weight=None, row=None):
     """Run the sweep (unless args.report_only), log the invocation to
     <out>/invocations.jsonl, return the successful (point, record) pairs."""
