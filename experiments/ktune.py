@@ -192,7 +192,7 @@ def heatmap(path, machines, tg, ptab, sizes_all, procs_by_machine):
     plt.close(fig)
 
 
-def report(out, args, machines, procs_by_machine, sizes, seeds, kvals, cells, tg, ptab, wall, summary_run):
+def report(out, args, machines, procs_by_machine, sizes, seeds, kvals, cells, tg, ptab):
     L = []
     subset = any((args.machines, args.procs, args.sizes, args.seeds, args.k))
     L.append("# k tuning (Table 1): %s\n" % ("quick variant" + (" (options changed)" if subset else "")
@@ -335,23 +335,7 @@ def main(argv=None):
 
     pts = build_points(machines, procs_by_machine, sizes, kvals, seeds, args.payload)
     results = os.path.join(out, "results.jsonl")
-    t0 = time.time()
-    summary_run = {}
-    if not args.report_only:
-        sw = sweep.Sweep(pts, results, runs, jobs=args.jobs, sim=args.sim, timeout=args.timeout,
-                         weight=weight, row=lambda p: "%s p=%d" % (p["machine"], p["procs"]),
-                         retry_failed=args.retry_failed)
-        started = time.strftime("%Y-%m-%dT%H:%M:%S")
-        try:
-            summary_run = sw.run()
-        except KeyboardInterrupt:
-            summary_run = {"interrupted": True}
-            sys.stderr.write("writing the report from what finished\n")
-        summary_run.update({"started": started, "wall_s": round(time.time() - t0, 1), "jobs": args.jobs,
-                            "argv": args.argv})
-        sweep.append_record(os.path.join(out, "invocations.jsonl"), dict(summary_run, key=started))
-    wall = time.time() - t0
-    recs = sweep.records_for(pts, results)
+    recs = study.run(pts, out, runs, args, weight=weight, row=lambda p: "%s p=%d" % (p["machine"], p["procs"]))
     if not recs:
         sys.stderr.write("no results yet in %s\n" % results)
         return 1
@@ -366,7 +350,7 @@ def main(argv=None):
     sizes_all = sorted(set(paper.SIZES_MP) | set(sizes))
     heatmap(os.path.join(out, "ktune_heatmap.png"), [m for m in machines if any(k[0] == m for k in tg)],
             tg, ptab, sizes_all, procs_by_machine)
-    report(out, args, machines, procs_by_machine, sizes, seeds, kvals, cells, tg, ptab, wall, summary_run)
+    report(out, args, machines, procs_by_machine, sizes, seeds, kvals, cells, tg, ptab)
     sys.stderr.write("report: %s\n" % os.path.join(out, "report.md"))
     return 0
 
