@@ -228,6 +228,7 @@ def report(out, args, pts, rows, machines, procs, sizes, zooms, seeds):
     L.append("Simulations: %d of %d successful in `results.jsonl`; %d complete pairs.\n"
              % (nrec, len(pts), len(rows)))
     L += study.invocations_md(out)
+    L += study.coverage_md(out, pts)
     L.append("## Per machine\n")
     L.append("| machine | pairs | Radix-k faster | geo. mean factor | min | max |")
     L.append("|---|---|---|---|---|---|")

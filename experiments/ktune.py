@@ -192,7 +192,7 @@ def heatmap(path, machines, tg, ptab, sizes_all, procs_by_machine):
     plt.close(fig)
 
 
-def report(out, args, machines, procs_by_machine, sizes, seeds, kvals, cells, tg, ptab):
+def report(out, args, pts, machines, procs_by_machine, sizes, seeds, kvals, cells, tg, ptab):
     L = []
     subset = any((args.machines, args.procs, args.sizes, args.seeds, args.k))
     L.append("# k tuning (Table 1): %s\n" % ("quick variant" + (" (options changed)" if subset else "")
@@ -208,27 +208,11 @@ def report(out, args, machines, procs_by_machine, sizes, seeds, kvals, cells, tg
              "remains, else the closest divisor); the lists that ran are in `summary.csv` (column `ks_ran`).\n"
              % (args.payload, len(seeds), ",".join(map(str, seeds)), "{" + ",".join(map(str, kvals)) + "}"))
     nrec = sum(d["n"] for c in cells.values() for d in c.values())
-    inv = []
-    ip = os.path.join(out, "invocations.jsonl")
-    if os.path.exists(ip):
-        with open(ip) as f:
-            for line in f:
-                try:
-                    inv.append(sweep.json.loads(line))
-                except ValueError:
-                    pass
     L.append("Simulations: %d successful in `results.jsonl`; sum of per-simulation wall times %.0f s "
              "(%d job(s) ran concurrently).\n"
              % (nrec, sum(w for c in cells.values() for d in c.values() for w in d["wall"]), args.jobs))
-    if inv:
-        L.append("Sweep invocations (from `invocations.jsonl`; wall time on this machine):\n")
-        L.append("| started | wall | ran | failed | skipped (done before) | jobs |")
-        L.append("|---|---|---|---|---|---|")
-        for i in inv:
-            L.append("| %s | %s | %s | %s | %s | %s |" % (i.get("started"), sweep._fmt_time(i.get("wall_s")),
-                                                     i.get("ran", "?"), i.get("failed", "?"),
-                                                     i.get("skipped", "?"), i.get("jobs", "?")))
-        L.append("| **total** | **%s** | | | | |\n" % sweep._fmt_time(sum(i.get("wall_s", 0) for i in inv)))
+    L += study.invocations_md(out)
+    L += study.coverage_md(out, pts)
     # agreement
     tot_ex = tot_2x = tot_n = 0
     per_m = {}
@@ -288,15 +272,7 @@ def report(out, args, machines, procs_by_machine, sizes, seeds, kvals, cells, tg
                     "" if t["complete"] else " (incomplete)"))
             L.append("| %d | %s |" % (p, " | ".join(cellstr)))
         L.append("")
-    # failures
-    fails = [r for r in sweep.read_results(os.path.join(out, "results.jsonl")).values() if r.get("status") != "ok"]
-    L.append("## Failures\n")
-    if not fails:
-        L.append("None.\n")
-    else:
-        for r in fails:
-            L.append("- `%s`: %s" % (sweep.canonical(r["point"]), r.get("reason", "")))
-        L.append("")
+    L += study.failures_md(out, pts)
     study.write_report(out, L, "ktune.py", args.argv)
 
 
@@ -350,7 +326,7 @@ def main(argv=None):
     sizes_all = sorted(set(paper.SIZES_MP) | set(sizes))
     heatmap(os.path.join(out, "ktune_heatmap.png"), [m for m in machines if any(k[0] == m for k in tg)],
             tg, ptab, sizes_all, procs_by_machine)
-    report(out, args, machines, procs_by_machine, sizes, seeds, kvals, cells, tg, ptab)
+    report(out, args, pts, machines, procs_by_machine, sizes, seeds, kvals, cells, tg, ptab)
     sys.stderr.write("report: %s\n" % os.path.join(out, "report.md"))
     return 0
 

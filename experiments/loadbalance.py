@@ -224,6 +224,7 @@ def report(out, args, pts, rows, fits, machines, procs, sizes, zooms, seeds):
     L.append("Simulations: %d of %d successful in `results.jsonl`; %d complete off/on pairs.\n"
              % (nrec, len(pts), len(rows)))
     L += study.invocations_md(out)
+    L += study.coverage_md(out, pts)
     L.append("## Thresholds on L per machine\n")
     L.append("Fitted: balance iff L > t, t chosen to misclassify the fewest points (any t in (lo, hi) does "
              "equally well; t is the midpoint shown). Paper: balance iff p <= 512 and L > 0.5 (0.8 on eureka). "

@@ -167,6 +167,7 @@ def report(out, args, pts, rows, machines, procs, sizes, zooms):
     nrec = len(sweep.records_for(pts, os.path.join(out, "results.jsonl")))
     L.append("Simulations: %d of %d successful in `results.jsonl`.\n" % (nrec, len(pts)))
     L += study.invocations_md(out)
+    L += study.coverage_md(out, pts)
     L.append("![time vs p](strongscale.png)\n")
     L.append("## Per machine and zoom\n")
     L.append("Slope = least-squares slope of log(time) vs log(p) (-1 = ideal strong scaling, 0 = flat); "

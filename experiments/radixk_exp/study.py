@@ -86,6 +86,59 @@ def invocations_md(out):
     return L
 
 
+def _dur(s):
+    return "%.1fs" % s if s < 10 else sweep._fmt_time(s)
+
+
+def coverage_md(out, points):
+    """How much of the requested grid is in results.jsonl, per machine and p:
+    simulations done / requested, failed, and the summed wall time of the
+    simulations that ran (what the row cost on this machine). A report drawn
+    over the full grid (--report-only with no subset options) so says which
+    rows are complete, which are partial and which have not started."""
+    recs = sweep.read_results(os.path.join(out, "results.jsonl"))
+    rows = {}
+    order = []
+    for p in points:
+        key = (p["machine"], p["procs"])
+        if key not in rows:
+            rows[key] = {"n": 0, "ok": 0, "failed": 0, "wall": 0.0, "max": 0.0}
+            order.append(key)
+        d = rows[key]
+        d["n"] += 1
+        r = recs.get(sweep.point_key(p))
+        if r is None:
+            continue
+        if r.get("status") == "ok":
+            d["ok"] += 1
+            d["wall"] += r.get("wall_s", 0.0)
+            d["max"] = max(d["max"], r.get("wall_s", 0.0))
+        else:
+            d["failed"] += 1
+    n_all = sum(d["n"] for d in rows.values())
+    ok_all = sum(d["ok"] for d in rows.values())
+    L = ["## Coverage of the requested grid\n",
+         "%d of %d simulations done (%.0f%%). Per row: simulations done / requested, failed, and the sum and "
+         "maximum of the wall times of those done (on this machine, with other simulations running beside "
+         "them); rows not started are listed after the table.\n" % (ok_all, n_all, 100.0 * ok_all / max(n_all, 1)),
+         "| machine | p | done | failed | simulation time (sum) | slowest |", "|---|---|---|---|---|---|"]
+    missing = {}
+    for key in order:
+        d = rows[key]
+        if d["ok"] == 0 and d["failed"] == 0:
+            missing.setdefault(key[0], []).append(key[1])
+            continue
+        L.append("| %s | %d | %d/%d%s | %s | %s | %s |" % (
+            key[0], key[1], d["ok"], d["n"], " (complete)" if d["ok"] == d["n"] else "", d["failed"] or "",
+            _dur(d["wall"]), _dur(d["max"])))
+    L.append("")
+    for m, ps in missing.items():
+        L.append("- %s: not started at p = %s" % (m, ", ".join(str(p) for p in ps)))
+    if missing:
+        L.append("")
+    return L
+
+
 def failures_md(out, points):
     keys = {sweep.point_key(p) for p in points}
     fails = [r for k, r in sweep.read_results(os.path.join(out, "results.jsonl")).items()

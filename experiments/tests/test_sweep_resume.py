@@ -20,7 +20,7 @@ import time
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.dirname(HERE))
 
-from radixk_exp import sweep  # noqa: E402
+from radixk_exp import study, sweep  # noqa: E402
 
 FAKE = r'''#!/usr/bin/python3
 import json, os, sys, time
@@ -114,6 +114,15 @@ def main():
     sweep.Sweep(more, results, runs, jobs=2, sim=fake, progress=False, retry_failed=True).run()
     check(len(calls(callf)) == n + 2, "retry_failed reruns only the failed point")
     check(len(sweep.read_results(results)) == 6, "retried point keeps one key (last record wins)")
+
+    # the report's coverage section: rows done, failed, not started
+    grid = more + [{"machine": "fake", "procs": 128}, {"machine": "other", "procs": 8}]
+    cov = "\n".join(study.coverage_md(os.path.dirname(results), grid))
+    check("5 of 8 simulations done" in cov, "coverage counts the grid's done points")
+    check("| fake | 2 | 1/1 (complete) |  |" in cov and "| fake | 32 | 0/1 | 1 |" in cov,
+          "coverage marks complete and failed rows")
+    check("- fake: not started at p = 128" in cov and "- other: not started at p = 8" in cov,
+          "coverage lists the rows not started per machine")
 
     # Ctrl-C: run a sweep in a child process, interrupt it after the first
     # record lands, check nothing is lost or half-written and the rerun
