@@ -6,7 +6,8 @@ No simulation: a small Python script stands in for radixk-sim (same
 on request. Checks: stable keys, records written as points finish, failures
 recorded with the log tail without stopping the sweep, a rerun running
 nothing, a line cut short by a crash being ignored, retrying failures on
-request, and Ctrl-C (SIGINT) keeping what finished and killing the running
+request, the report's coverage section (rows done, failed, not started),
+and Ctrl-C (SIGINT) keeping what finished and killing the running
 simulations. Runs in a few seconds."""
 
 import json
