@@ -18,6 +18,7 @@
 #include "radixk/models/kd_partition.hpp"
 #include "radixk/models/raycast.hpp"
 #include "radixk/raster.hpp"
+#include "test_camera_params.hpp"
 
 using namespace radixk;
 using namespace radixk::models;
@@ -25,14 +26,7 @@ using namespace radixk::models;
 namespace {
 
 CameraParams params(Vec3 view, double zoom, Projection proj) {
-  CameraParams cp;
-  cp.image = {97, 73};
-  cp.view = view;
-  cp.up = std::fabs(view.y) > 0.9 * std::sqrt(dot(view, view)) ? Vec3{1, 0, 0} : Vec3{0, 1, 0};
-  cp.zoom = zoom;
-  cp.projection = proj;
-  cp.distance = 2.5;
-  return cp;
+  return test_support::camera_params({97, 73}, view, zoom, proj);
 }
 
 }  // namespace

@@ -12,6 +12,7 @@
 #include "radixk/models/kd_partition.hpp"
 #include "radixk/models/raycast.hpp"
 #include "radixk/raster.hpp"
+#include "test_camera_params.hpp"
 
 using namespace radixk;
 using namespace radixk::models;
@@ -69,14 +70,7 @@ Distributed render_distributed(const SupernovaParams& field, const Dims3& d, con
 }
 
 CameraParams camera_params(Vec3 view, double zoom, Projection proj = Projection::orthographic) {
-  CameraParams cp;
-  cp.image = {88, 72};
-  cp.view = view;
-  cp.up = std::fabs(view.y) > 0.9 * std::sqrt(dot(view, view)) ? Vec3{1, 0, 0} : Vec3{0, 1, 0};
-  cp.zoom = zoom;
-  cp.projection = proj;
-  cp.distance = 2.5;
-  return cp;
+  return test_support::camera_params({88, 72}, view, zoom, proj);
 }
 
 }  // namespace
