@@ -213,33 +213,35 @@ def report(out, args, pts, machines, procs_by_machine, sizes, seeds, kvals, cell
              % (nrec, sum(w for c in cells.values() for d in c.values() for w in d["wall"]), args.jobs))
     L += study.invocations_md(out)
     L += study.coverage_md(out, pts)
-    # agreement
-    tot_ex = tot_2x = tot_n = 0
+    # agreement: over the cells whose every k ran with every placement; the
+    # incomplete ones (a target among the k that ran so far) counted apart
     per_m = {}
     for key, t in tg.items():
         pk = ptab.get(key[0], {}).get(key[1], {}).get(key[2])
         if pk is None:
             continue
-        e = int(pk == t["k"])
-        x2 = int(0.5 <= t["k"] / pk <= 2)
-        a = per_m.setdefault(key[0], [0, 0, 0])
-        a[0] += e
-        a[1] += x2
+        a = per_m.setdefault(key[0], [0, 0, 0, 0, 0])  # exact, within 2x, cells; incomplete: cells, exact
+        if not t["complete"]:
+            a[3] += 1
+            a[4] += int(pk == t["k"])
+            continue
+        a[0] += int(pk == t["k"])
+        a[1] += int(0.5 <= t["k"] / pk <= 2)
         a[2] += 1
-        tot_ex += e
-        tot_2x += x2
-        tot_n += 1
     L.append("## Agreement with the paper\n")
-    L.append("| machine | cells | exact | within 2x |")
-    L.append("|---|---|---|---|")
-    for m in machines:
-        if m in per_m:
-            a = per_m[m]
-            L.append("| %s | %d | %d (%.0f%%) | %d (%.0f%%) |" % (m, a[2], a[0], 100.0 * a[0] / a[2], a[1],
-                                                             100.0 * a[1] / a[2]))
-    if tot_n:
-        L.append("| all | %d | %d (%.0f%%) | %d (%.0f%%) |" % (tot_n, tot_ex, 100.0 * tot_ex / tot_n, tot_2x,
-                                                           100.0 * tot_2x / tot_n))
+    L.append("Complete cells only (every k <= p with every placement). Incomplete cells (some k or placements "
+             "not run yet) are counted apart: their target is the best of what ran, so it can still change.\n")
+    L.append("| machine | cells | exact | within 2x | incomplete cells (exact so far) |")
+    L.append("|---|---|---|---|---|")
+
+    def pct(x, n):
+        return "%d (%.0f%%)" % (x, 100.0 * x / n) if n else "-"
+    rows_m = [(m, per_m[m]) for m in machines if m in per_m]
+    if len(rows_m) > 1:
+        rows_m.append(("all", [sum(a[i] for _, a in rows_m) for i in range(5)]))
+    for m, a in rows_m:
+        L.append("| %s | %d | %s | %s | %s |" % (m, a[2], pct(a[0], a[2]), pct(a[1], a[2]),
+                                                "%d (%d)" % (a[3], a[4]) if a[3] else "0"))
     L.append("")
     L.append("![heat map](ktune_heatmap.png)\n")
     L.append("## Tables\n")
