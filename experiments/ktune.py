@@ -39,7 +39,7 @@ import time
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 
-from radixk_exp import paper, study, sweep  # noqa: E402
+from radixk_exp import paper, study  # noqa: E402
 
 MACHINES = ("intrepid", "jaguar", "lens", "eureka")
 

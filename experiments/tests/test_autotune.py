@@ -15,7 +15,6 @@
 Usage: test_autotune.py [path/to/radixk-sim]"""
 
 import json
-import math
 import os
 import shutil
 import subprocess
@@ -26,7 +25,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 EXP = os.path.dirname(HERE)
 sys.path.insert(0, EXP)
 
-from radixk_exp import paper, sweep  # noqa: E402
+from radixk_exp import paper  # noqa: E402
 
 # Known optimum kopt(p) (KOPT below); time = mp (1 + 0.15 |log2 k - log2 kopt|) (1 + 0.02 (seed - 1)),
 # so neighbours of kopt are 15% slower (kept by a 25% margin), two steps 30% (dropped).
