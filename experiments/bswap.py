@@ -309,6 +309,9 @@ def main(argv=None):
     ap.add_argument("--lb", choices=("off", "on", "auto"),
                     help="load balancing in both algorithms (default: volume %s as study 5, synthetic off)"
                     % volume.LB)
+    ap.add_argument("--no-reuse", action="store_true",
+                    help="simulate every point even if the other volume study (5 or 6) holds the same "
+                         "simulation (by default its record is copied, marked reused_from)")
     study.common_args(ap)
     args = ap.parse_args(argv)
     args.argv = list(sys.argv[1:] if argv is None else argv)
@@ -354,7 +357,8 @@ def main(argv=None):
         seeds = list(range(1, (args.seeds or (2 if args.quick else 5)) + 1))
         pts = build_points(machines, procs, sizes, zooms, seeds, args.payload, args.lb)
     recs = study.run(pts, out, runs, args, weight=weight,
-                     row=lambda p: "%s p=%d" % (p["machine"], p["procs"]))
+                     row=lambda p: "%s p=%d" % (p["machine"], p["procs"]),
+                     reuse=volume.sibling_results(HERE) if vol else ())
     rows = rows_of(recs)
     if not rows:
         sys.stderr.write("no complete pairs yet in %s\n" % out)

@@ -215,6 +215,9 @@ def main(argv=None):
     ap.add_argument("--zooms", help="comma list of zoom levels (default 1.0,1.5,2.0)")
     ap.add_argument("--volume", default=volume.VOLUME,
                     help="procedural volume resolution N or NXxNYxNZ (default %s)" % volume.VOLUME)
+    ap.add_argument("--no-reuse", action="store_true",
+                    help="simulate every point even if the other volume study (5 or 6) holds the same "
+                         "simulation (by default its record is copied, marked reused_from)")
     study.common_args(ap)
     args = ap.parse_args(argv)
     args.argv = list(sys.argv[1:] if argv is None else argv)
@@ -239,7 +242,7 @@ def main(argv=None):
 
     pts = build_points(machines, procs, sizes, zooms, args.volume, args.payload)
     recs = study.run(pts, out, runs, args, weight=weight,
-                     row=lambda p: "%s p=%d" % (p["machine"], p["procs"]))
+                     row=lambda p: "%s p=%d" % (p["machine"], p["procs"]), reuse=volume.sibling_results(HERE))
     rows = rows_of(recs)
     if not rows:
         sys.stderr.write("no results yet in %s\n" % out)

@@ -43,13 +43,16 @@ def machine_figure(plt, ms):
     return fig, list(axes[0])
 
 
-def run(points, out, runs, args, weight=None, row=None):
+def run(points, out, runs, args, weight=None, row=None, reuse=()):
     """Run the sweep (unless args.report_only), log the invocation to
-    <out>/invocations.jsonl, return the successful (point, record) pairs."""
+    <out>/invocations.jsonl, return the successful (point, record) pairs.
+    reuse: other studies' results files whose records of the same points
+    are copied instead of simulated again (unless args.no_reuse)."""
     results = os.path.join(out, "results.jsonl")
     if not args.report_only:
         sw = sweep.Sweep(points, results, runs, jobs=args.jobs, sim=args.sim, timeout=args.timeout,
-                         weight=weight, row=row, retry_failed=args.retry_failed)
+                         weight=weight, row=row, retry_failed=args.retry_failed,
+                         reuse=() if getattr(args, "no_reuse", False) else reuse)
         started = time.strftime("%Y-%m-%dT%H:%M:%S")
         t0 = time.time()
         try:
@@ -75,13 +78,15 @@ def invocations_md(out):
                     pass
     if not inv:
         return []
-    L = ["Sweep invocations (from `invocations.jsonl`; wall time on this machine):\n",
+    L = ["Sweep invocations (from `invocations.jsonl`; wall time on this machine; `copied`: records of the "
+         "same simulations taken from another study's results instead of simulating again):\n",
          "| started | wall | ran | failed | skipped (done before) | jobs | options |",
          "|---|---|---|---|---|---|---|"]
     for i in inv:
         L.append("| %s | %s | %s | %s | %s | %s | `%s` |" % (
             i.get("started"), sweep._fmt_time(i.get("wall_s")), i.get("ran", "?"), i.get("failed", "?"),
-            i.get("skipped", "?"), i.get("jobs", "?"), " ".join(i.get("argv", []))))
+            "%s (%d copied)" % (i.get("skipped", "?"), i["reused"]) if i.get("reused") else i.get("skipped", "?"),
+            i.get("jobs", "?"), " ".join(i.get("argv", []))))
     L.append("| **total** | **%s** | | | | | |\n" % sweep._fmt_time(sum(i.get("wall_s", 0) for i in inv)))
     return L
 

@@ -150,11 +150,16 @@ class Sweep:
     row         -- function point -> row label, for "row done" messages
     retry_failed -- rerun points whose last record is a failure
     extra       -- function point -> dict merged into the record (labels)
+    reuse       -- other results files: a pending point whose key has a
+                   successful record there is not simulated again; that
+                   record is copied into `results` with "reused_from" (the
+                   key is a hash of every option, so it is the same
+                   simulation; e.g. study 6's Radix-k half is study 5)
     """
 
     def __init__(self, points, results, runs_dir, jobs=2, sim=None, keep_runs=False,
                  timeout=None, weight=None, row=None, retry_failed=False, extra=None,
-                 progress=True, stream=None):
+                 progress=True, stream=None, reuse=()):
         self.points = list(points)
         self.results = results
         self.runs_dir = runs_dir
@@ -168,6 +173,7 @@ class Sweep:
         self.extra = extra
         self.progress = progress
         self.stream = stream or sys.stderr
+        self.reuse = [r for r in reuse if os.path.abspath(r) != os.path.abspath(results)]
         self._lock = threading.Lock()
         self._procs = {}
         self._stop = threading.Event()
@@ -263,6 +269,29 @@ class Sweep:
                 todo.append(p)
         return todo, done
 
+    def _take_reused(self, todo):
+        """Copy into results the successful records the reuse files hold for
+        points in todo; return (the points still to run, how many copied)."""
+        if not self.reuse or not todo:
+            return todo, 0
+        found = {}
+        for path in self.reuse:
+            for k, r in read_results(path).items():
+                if r.get("status") == "ok" and k not in found:
+                    found[k] = (path, r)
+        rest, n = [], 0
+        for p in todo:
+            hit = found.get(point_key(p))
+            if hit is None:
+                rest.append(p)
+                continue
+            rec = dict(hit[1], reused_from=os.path.relpath(hit[0], os.path.dirname(os.path.abspath(self.results))))
+            if self.extra:
+                rec.update(self.extra(p))
+            append_record(self.results, rec)
+            n += 1
+        return rest, n
+
     def _say(self, msg):
         if self.progress:
             self.stream.write(msg + "\n")
@@ -274,10 +303,14 @@ class Sweep:
         todo, done = self.pending()
         total = len({point_key(p) for p in self.points})
         skipped = total - len(todo)
-        self._say("sweep: %d points, %d already in %s, %d to run with %d job(s)"
-                  % (total, skipped, self.results, len(todo), self.jobs))
+        todo, reused = self._take_reused(todo)
+        self._say("sweep: %d points, %d already in %s, %d%s to run with %d job(s)"
+                  % (total, skipped, self.results,
+                     len(todo), " (%d more copied from %s)" % (reused, ", ".join(self.reuse)) if reused else "",
+                     self.jobs))
+        skipped += reused
         if not todo:
-            return {"total": total, "ran": 0, "failed": 0, "skipped": skipped, "wall_s": 0.0}
+            return {"total": total, "ran": 0, "failed": 0, "skipped": skipped, "reused": reused, "wall_s": 0.0}
         w_total = sum(self.weight(p) for p in todo)
         w_done = 0.0
         n_done = n_failed = 0
@@ -342,7 +375,8 @@ class Sweep:
             raise
         el = time.time() - t0
         self._say("sweep done: %d run (%d failed), %d skipped, %s" % (n_done, n_failed, skipped, _fmt_time(el)))
-        return {"total": total, "ran": n_done, "failed": n_failed, "skipped": skipped, "wall_s": el}
+        return {"total": total, "ran": n_done, "failed": n_failed, "skipped": skipped, "reused": reused,
+                "wall_s": el}
 
 
 def records_for(points, results_path):

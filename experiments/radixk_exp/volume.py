@@ -14,12 +14,25 @@ options with `**extra` (bswap.py drops `k` and adds `algorithm`). Its keys
 are those strongscale.py has always written, so its results stay valid.
 """
 
+import os
+
 VOLUME = "256"  # procedural volume resolution (radixk-sim --volume)
 MEGAPIXELS = 64
 ZOOMS = (1.0, 1.5, 2.0)  # the paper's middle level is 1.5; the outer two are ours (models/camera.hpp)
 K = "auto"
 LB = "auto"
 QUICK_PROCS = (8, 16, 32, 64)
+
+# Result folders (under experiments/results/) of the studies that run these
+# frames: study 6's Radix-k half is the very point study 5 runs (same
+# options, same key), so each study copies the other's records instead of
+# simulating them again (sweep.Sweep's reuse; --no-reuse turns it off).
+RESULT_FOLDERS = ("strongscale", "strongscale-quick", "bswap-volume", "bswap-volume-quick")
+
+
+def sibling_results(experiments_dir):
+    """The results.jsonl files of RESULT_FOLDERS (the sweep skips its own)."""
+    return [os.path.join(experiments_dir, "results", f, "results.jsonl") for f in RESULT_FOLDERS]
 
 
 def point(machine, procs, megapixels=MEGAPIXELS, zoom=1.0, volume=VOLUME, payload="modeled", lb=LB, **extra):

@@ -7,6 +7,7 @@ on request. Checks: stable keys, records written as points finish, failures
 recorded with the log tail without stopping the sweep, a rerun running
 nothing, a line cut short by a crash being ignored, retrying failures on
 request, the report's coverage section (rows done, failed, not started),
+copying records of the same points from another results file (reuse),
 and Ctrl-C (SIGINT) keeping what finished and killing the running
 simulations. Runs in a few seconds."""
 
@@ -124,6 +125,26 @@ def main():
           "coverage marks complete and failed rows")
     check("- fake: not started at p = 128" in cov and "- other: not started at p = 8" in cov,
           "coverage lists the rows not started per machine")
+
+    # reuse: a point another results file holds (successfully) is copied, not
+    # simulated; a failed record there is not taken
+    other = os.path.join(tmp, "other", "results.jsonl")
+    shared = {"machine": "fake", "procs": 256}
+    sweep.Sweep([shared, {"machine": "fake", "procs": 512, "fail": True}], other, runs, jobs=1, sim=fake,
+                progress=False).run()
+    n = len(calls(callf))
+    grid2 = more + [shared, {"machine": "fake", "procs": 512, "fail": True}]
+    summ = sweep.Sweep(grid2, results, runs, jobs=1, sim=fake, progress=False, reuse=[other, results]).run()
+    c = calls(callf)
+    recs = sweep.read_results(results)
+    got = recs.get(sweep.point_key(shared), {})
+    check(summ.get("reused") == 1 and len(c) == n + 1 and c[-1]["procs"] == "512",
+          "reuse copies the other file's successful record and simulates only the rest")
+    check(got.get("status") == "ok" and got.get("reused_from") == os.path.join("other", "results.jsonl")
+          and got["records"][0]["ks"] == [256], "the copied record keeps its result and says where it came from")
+    n = len(calls(callf))
+    sweep.Sweep(grid2, results, runs, jobs=1, sim=fake, progress=False, reuse=[other]).run()
+    check(len(calls(callf)) == n, "a copied record counts as done on the next run")
 
     # Ctrl-C: run a sweep in a child process, interrupt it after the first
     # record lands, check nothing is lost or half-written and the rerun
