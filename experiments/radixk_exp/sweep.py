@@ -298,8 +298,21 @@ class Sweep:
             self.stream.flush()
 
     def run(self):
-        """Run every pending point. Returns a summary dict. Ctrl-C stops the
-        running simulations, records nothing for them, and re-raises."""
+        """Run every pending point. Returns a summary dict. Ctrl-C (or
+        SIGTERM: a batch system's or `kill`'s stop) stops the running
+        simulations, records nothing for them, and raises KeyboardInterrupt."""
+        if threading.current_thread() is not threading.main_thread():
+            return self._run()
+
+        def on_term(signum, frame):
+            raise KeyboardInterrupt("SIGTERM")
+        previous = signal.signal(signal.SIGTERM, on_term)
+        try:
+            return self._run()
+        finally:
+            signal.signal(signal.SIGTERM, previous)
+
+    def _run(self):
         todo, done = self.pending()
         total = len({point_key(p) for p in self.points})
         skipped = total - len(todo)

@@ -8,7 +8,7 @@ recorded with the log tail without stopping the sweep, a rerun running
 nothing, a line cut short by a crash being ignored, retrying failures on
 request, the report's coverage section (rows done, failed, not started),
 copying records of the same points from another results file (reuse),
-and Ctrl-C (SIGINT) keeping what finished and killing the running
+and Ctrl-C (SIGINT) or SIGTERM keeping what finished and killing the running
 simulations. Runs in a few seconds."""
 
 import json
@@ -146,41 +146,44 @@ def main():
     sweep.Sweep(grid2, results, runs, jobs=1, sim=fake, progress=False, reuse=[other]).run()
     check(len(calls(callf)) == n, "a copied record counts as done on the next run")
 
-    # Ctrl-C: run a sweep in a child process, interrupt it after the first
-    # record lands, check nothing is lost or half-written and the rerun
-    # completes only the rest.
-    results2 = os.path.join(tmp, "results2.jsonl")
+    # Ctrl-C, and SIGTERM (a batch system's stop, `kill`): run a sweep in a
+    # child process, signal it after the first records land, check nothing is
+    # lost or half-written and the rerun completes only the rest.
     slow = [{"machine": "fake", "procs": p, "sleep": s} for p, s in ((1, 0.1), (3, 0.1), (5, 30), (7, 30), (9, 0.1))]
-    child_src = (
-        "import sys, json; sys.path.insert(0, %r)\n"
-        "from radixk_exp import sweep\n"
-        "pts = json.loads(%r)\n"
-        "sweep.Sweep(pts, %r, %r, jobs=2, sim=%r).run()\n"
-        % (os.path.dirname(HERE), json.dumps(slow), results2, runs, fake))
-    child = subprocess.Popen([sys.executable, "-c", child_src], stderr=subprocess.PIPE)
-    t0 = time.time()
-    while time.time() - t0 < 20:
-        if len(sweep.read_results(results2)) >= 2:
-            break
-        time.sleep(0.05)
-    time.sleep(0.3)  # the two slow points are now running
-    child.send_signal(signal.SIGINT)
-    try:
-        _, err = child.communicate(timeout=20)
-    except subprocess.TimeoutExpired:
-        child.kill()
-        _, err = child.communicate()
-    elapsed = time.time() - t0
-    recs2 = sweep.read_results(results2)
-    check(child.returncode != 0 and b"interrupted" in err, "Ctrl-C stops the sweep and says so")
-    check(elapsed < 15, "Ctrl-C does not wait for running simulations (%.1fs)" % elapsed)
-    check(len(recs2) == 2 and all(r["status"] == "ok" for r in recs2.values()),
-          "finished points kept, interrupted ones not recorded as failures")
-    with open(results2, "rb") as f:
-        raw = f.read()
-    check(raw.endswith(b"\n") and all(json.loads(l) for l in raw.splitlines()), "no partial line after Ctrl-C")
-    ps = subprocess.run(["ps", "-eo", "args"], capture_output=True, text=True).stdout
-    check("--sleep 30" not in ps, "interrupted simulations were killed")
+    for sig, name in ((signal.SIGTERM, "SIGTERM"), (signal.SIGINT, "Ctrl-C")):
+        results2 = os.path.join(tmp, "results-%s.jsonl" % name)
+        child_src = (
+            "import sys, json, signal; sys.path.insert(0, %r)\n"
+            "signal.signal(signal.SIGINT, signal.default_int_handler)\n"  # as in a terminal, even if started in the background
+            "from radixk_exp import sweep\n"
+            "pts = json.loads(%r)\n"
+            "sweep.Sweep(pts, %r, %r, jobs=2, sim=%r).run()\n"
+            % (os.path.dirname(HERE), json.dumps(slow), results2, runs, fake))
+        child = subprocess.Popen([sys.executable, "-c", child_src], stderr=subprocess.PIPE)
+        t0 = time.time()
+        while time.time() - t0 < 20:
+            if len(sweep.read_results(results2)) >= 2:
+                break
+            time.sleep(0.05)
+        time.sleep(0.3)  # the two slow points are now running
+        child.send_signal(sig)
+        try:
+            _, err = child.communicate(timeout=20)
+        except subprocess.TimeoutExpired:
+            child.kill()
+            _, err = child.communicate()
+        elapsed = time.time() - t0
+        recs2 = sweep.read_results(results2)
+        check(child.returncode != 0 and b"interrupted" in err, "%s stops the sweep and says so" % name)
+        check(elapsed < 15, "%s does not wait for running simulations (%.1fs)" % (name, elapsed))
+        check(len(recs2) == 2 and all(r["status"] == "ok" for r in recs2.values()),
+              "%s: finished points kept, interrupted ones not recorded as failures" % name)
+        with open(results2, "rb") as f:
+            raw = f.read()
+        check(raw.endswith(b"\n") and all(json.loads(l) for l in raw.splitlines()),
+              "no partial line after %s" % name)
+        ps = subprocess.run(["ps", "-eo", "args"], capture_output=True, text=True).stdout
+        check("--sleep 30" not in ps, "%s: interrupted simulations were killed" % name)
     # resume with a 1 s limit per point: the two slow points time out and are
     # recorded as failures, the fast one runs
     summary = sweep.Sweep(slow, results2, runs, jobs=2, sim=fake, progress=False, timeout=1).run()
