@@ -10,6 +10,7 @@
 #include "radixk/models/camera.hpp"
 #include "radixk/models/kd_partition.hpp"
 #include "radixk/models/raycast.hpp"
+#include "test_camera_params.hpp"
 
 using namespace radixk;
 using namespace radixk::models;
@@ -51,14 +52,7 @@ void expect_tiles(const Dims3& d, int p) {
 
 Camera make_camera(const Dims3& d, Vec3 view, double zoom = 1.0, Projection proj = Projection::orthographic,
                    ImageSize img = {96, 80}) {
-  CameraParams cp;
-  cp.image = img;
-  cp.view = view;
-  cp.up = std::fabs(view.y) > 0.9 * std::sqrt(dot(view, view)) ? Vec3{0, 0, 1} : Vec3{0, 1, 0};
-  cp.zoom = zoom;
-  cp.projection = proj;
-  cp.distance = 2.2;
-  return Camera(cp, d);
+  return Camera(test_support::camera_params(img, view, zoom, proj, 2.2, {0, 0, 1}), d);
 }
 
 int block_of(const std::vector<VoxelBox>& blocks, double x, double y, double z) {
