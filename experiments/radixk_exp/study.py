@@ -58,7 +58,7 @@ def run(points, out, runs, args, weight=None, row=None, reuse=()):
         try:
             summ = sw.run()
         except KeyboardInterrupt:
-            summ = {"interrupted": True}
+            summ = dict(getattr(sw, "interrupted_summary", {}), interrupted=True)
             sys.stderr.write("writing the report from what finished\n")
         summ.update({"started": started, "wall_s": round(time.time() - t0, 1), "jobs": args.jobs,
                      "argv": args.argv})
@@ -84,7 +84,8 @@ def invocations_md(out):
          "|---|---|---|---|---|---|---|"]
     for i in inv:
         L.append("| %s | %s | %s | %s | %s | %s | `%s` |" % (
-            i.get("started"), sweep._fmt_time(i.get("wall_s")), i.get("ran", "?"), i.get("failed", "?"),
+            i.get("started"), sweep._fmt_time(i.get("wall_s")) + (" (stopped)" if i.get("interrupted") else ""),
+            i.get("ran", "?"), i.get("failed", "?"),
             "%s (%d copied)" % (i.get("skipped", "?"), i["reused"]) if i.get("reused") else i.get("skipped", "?"),
             i.get("jobs", "?"), " ".join(i.get("argv", []))))
     L.append("| **total** | **%s** | | | | | |\n" % sweep._fmt_time(sum(i.get("wall_s", 0) for i in inv)))

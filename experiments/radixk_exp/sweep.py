@@ -385,6 +385,8 @@ class Sweep:
             for proc in procs:
                 self._kill(proc)
             self._say("sweep interrupted: %d point(s) recorded this time; rerun to continue" % n_done)
+            self.interrupted_summary = {"total": total, "ran": n_done, "failed": n_failed, "skipped": skipped,
+                                        "reused": reused, "wall_s": time.time() - t0}
             raise
         el = time.time() - t0
         self._say("sweep done: %d run (%d failed), %d skipped, %s" % (n_done, n_failed, skipped, _fmt_time(el)))

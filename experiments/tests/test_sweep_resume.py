@@ -157,9 +157,13 @@ def main():
             "signal.signal(signal.SIGINT, signal.default_int_handler)\n"  # as in a terminal, even if started in the background
             "from radixk_exp import sweep\n"
             "pts = json.loads(%r)\n"
-            "sweep.Sweep(pts, %r, %r, jobs=2, sim=%r).run()\n"
+            "s = sweep.Sweep(pts, %r, %r, jobs=2, sim=%r)\n"
+            "try:\n"
+            "    s.run()\n"
+            "except KeyboardInterrupt:\n"
+            "    print(json.dumps(s.interrupted_summary)); sys.exit(1)\n"
             % (os.path.dirname(HERE), json.dumps(slow), results2, runs, fake))
-        child = subprocess.Popen([sys.executable, "-c", child_src], stderr=subprocess.PIPE)
+        child = subprocess.Popen([sys.executable, "-c", child_src], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
         t0 = time.time()
         while time.time() - t0 < 20:
             if len(sweep.read_results(results2)) >= 2:
@@ -168,13 +172,19 @@ def main():
         time.sleep(0.3)  # the two slow points are now running
         child.send_signal(sig)
         try:
-            _, err = child.communicate(timeout=20)
+            out, err = child.communicate(timeout=20)
         except subprocess.TimeoutExpired:
             child.kill()
-            _, err = child.communicate()
+            out, err = child.communicate()
         elapsed = time.time() - t0
         recs2 = sweep.read_results(results2)
         check(child.returncode != 0 and b"interrupted" in err, "%s stops the sweep and says so" % name)
+        try:
+            isumm = json.loads(out.decode() or "{}")
+        except ValueError:
+            isumm = {}
+        check(isumm.get("ran") == 2 and isumm.get("total") == 5 and isumm.get("failed") == 0,
+              "%s: the sweep keeps the counts of what it did for the invocation log" % name)
         check(elapsed < 15, "%s does not wait for running simulations (%.1fs)" % (name, elapsed))
         check(len(recs2) == 2 and all(r["status"] == "ok" for r in recs2.values()),
               "%s: finished points kept, interrupted ones not recorded as failures" % name)
