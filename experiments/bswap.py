@@ -269,11 +269,7 @@ def report(out, args, pts, rows, machines, procs, sizes, zooms, seeds):
                 "%.1f" % (r["bswap_bytes"] / 1e6) if r["bswap_bytes"] is not None else "-",
                 r["radixk_O"], r["bswap_O"]))
         L.append("")
-        L.append("## Next to the paper\n")
-        L.append("Our notes on the paper (`/work/shared/paper/METHOD.md`) give this study's setup (k = 2 with the "
-                 "same RLE, 64 MP, three zoom levels, all machines) but not its measured factors, so no number "
-                 "here is compared with a published one and nothing was tuned to agree. See "
-                 "`experiments/README.md` (study 6).\n")
+        L += study.unpublished_md("k = 2 with the same RLE, 64 MP, three zoom levels, all machines", "factors", 6)
         L += study.failures_md(out, pts)
         study.write_report(out, L, "bswap.py", args.argv)
         return

@@ -197,11 +197,8 @@ def report(out, args, pts, rows, machines, procs, sizes, zooms):
             "yes" if r["balanced"] else "no", 1e3 * r["total_s"], r["speedup"], r["O"], r["compression"],
             1e3 * r["redistribute_max_s"]))
     L.append("")
-    L.append("## Next to the paper\n")
-    L.append("Our notes on the paper (`/work/shared/paper/METHOD.md`) give this study's setup (64 MP, three zoom "
-             "levels, k from the tables, balancing by the rule, strong scaling) but not its measured times, so "
-             "no number here is compared with a published one and nothing was tuned to agree. See "
-             "`experiments/README.md` (study 5) for what these results show.\n")
+    L += study.unpublished_md("64 MP, three zoom levels, k from the tables, balancing by the rule, strong scaling",
+                              "times", 5, " for what these results show")
     L += study.failures_md(out, pts)
     study.write_report(out, L, "strongscale.py", args.argv)
 

@@ -145,6 +145,15 @@ def coverage_md(out, points):
     return L
 
 
+def unpublished_md(setup, measured, study_no, tail=""):
+    """The "Next to the paper" section of a study whose measured numbers our
+    notes on the paper do not give (so nothing is compared or tuned)."""
+    return ["## Next to the paper\n",
+            "Our notes on the paper (`/work/shared/paper/METHOD.md`) give this study's setup (%s) but not its "
+            "measured %s, so no number here is compared with a published one and nothing was tuned to agree. "
+            "See `experiments/README.md` (study %d)%s.\n" % (setup, measured, study_no, tail)]
+
+
 def failures_md(out, points):
     keys = {sweep.point_key(p) for p in points}
     fails = [r for k, r in sweep.read_results(os.path.join(out, "results.jsonl")).items()
