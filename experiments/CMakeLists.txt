@@ -48,3 +48,16 @@ set_tests_properties(experiments.slurm PROPERTIES LABELS "experiments;slurm" TIM
 add_test(NAME experiments.loadbalance_arms
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tests/test_loadbalance_arms.py)
 set_tests_properties(experiments.loadbalance_arms PROPERTIES LABELS "experiments" TIMEOUT 60)
+
+# The placement study (placement.py): the machine file's default, the dry-run
+# checks (refused, same rank-to-node map, stored), the points, and a run with
+# a fake radixk-sim whose times move the target k. ~5-20 s.
+add_test(NAME experiments.placement
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tests/test_placement.py)
+set_tests_properties(experiments.placement PROPERTIES LABELS "experiments" TIMEOUT 120)
+
+# The before/after report (node_report.py) over made-up records: only what is
+# in both is compared, the counts against Table 1, every machine shown. ~1 s.
+add_test(NAME experiments.node_report
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tests/test_node_report.py)
+set_tests_properties(experiments.node_report PROPERTIES LABELS "experiments" TIMEOUT 60)
