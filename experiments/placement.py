@@ -219,6 +219,37 @@ def build_points(plan, sizes, kvals, seeds, payload):
     return pts
 
 
+def copy_default_records(pts, defaults, results, sources):
+    """Copy into results the successful records of the default-placement
+    points that a study-1 results file holds: the same simulation without an
+    explicit --placement (same options otherwise; radixk-sim gives the
+    machine's default then). Only for sources drawn by the same model as this
+    run (keys do not say which model). Returns how many were copied."""
+    if not sources:
+        return 0
+    found = {}
+    for src in sources:
+        for k, r in sweep.read_results(src).items():
+            if r.get("status") == "ok" and k not in found:
+                found[k] = (src, r)
+    done = sweep.read_results(results)
+    base = os.path.dirname(os.path.abspath(results))
+    new = []
+    for pt in pts:
+        if pt["placement"] != defaults.get(pt["machine"]):
+            continue
+        key = sweep.point_key(pt)
+        if done.get(key, {}).get("status") == "ok":
+            continue
+        bare = {k: v for k, v in pt.items() if k != "placement"}
+        hit = found.get(sweep.point_key(bare))
+        if hit is not None:
+            new.append(dict(hit[1], key=key, point=pt, reused_from=os.path.relpath(os.path.abspath(hit[0]), base)))
+    os.makedirs(base, exist_ok=True)
+    sweep.append_records(results, new)
+    return len(new)
+
+
 def cells_by_placement(recs, kvals, nseeds):
     """{placement: (cells, targets)} with ktune's aggregate and targets."""
     groups = {}
@@ -284,6 +315,7 @@ def write_csv(out, rows):
 
 def plot(path, rows, machines, sizes):
     plt = study.pyplot()
+    from matplotlib.ticker import FixedLocator, FormatStrFormatter, NullLocator
     ms = [m for m in machines if any(r["machine"] == m and r.get("k") is not None for r in rows)]
     if not ms:
         return False
@@ -311,6 +343,12 @@ def plot(path, rows, machines, sizes):
                                 fontsize=6, color=study.COLOURS[n % 4])
             ax.set_xscale("log", base=2)
             ax.set_yscale("log")
+            ps = sorted({r["procs"] for r in rows if r["machine"] == m})
+            ax.xaxis.set_major_locator(FixedLocator(ps))
+            ax.xaxis.set_major_formatter(FormatStrFormatter("%d"))
+            ax.xaxis.set_minor_locator(NullLocator())
+            ax.yaxis.set_major_formatter(FormatStrFormatter("%g"))
+            ax.yaxis.set_minor_formatter(FormatStrFormatter("%g"))
             ax.set_xlabel("p (ranks)")
             ax.set_ylabel("target-k time (ms, simulated)")
             ax.set_title("%s, %g MP" % (m, mp), fontsize=9)
@@ -342,8 +380,15 @@ def report(out, args, pts, plan, rows, machines, procs, sizes, seeds, kvals, dre
              % (args.payload, ",".join(map(str, seeds)), "{" + ",".join(map(str, kvals)) + "}",
                 ", ".join("%g" % s for s in sizes),
                 "; ".join("%s %s" % (m, ",".join(map(str, procs[m]))) for m in machines)))
-    nrec = len(sweep.records_for(pts, os.path.join(out, "results.jsonl")))
-    L.append("Simulations: %d of %d successful in `results.jsonl`.\n" % (nrec, len(pts)))
+    got = sweep.records_for(pts, os.path.join(out, "results.jsonl"))
+    copied = {}
+    for _, rec in got:
+        if rec.get("reused_from"):
+            copied[rec["reused_from"]] = copied.get(rec["reused_from"], 0) + 1
+    L.append("Simulations: %d of %d successful in `results.jsonl`%s.\n" % (
+        len(got), len(pts), "; of them copied from study 1's records of the same simulations (default placement, "
+        "`--reuse-from`): %s" % ", ".join("%d from `%s`" % (n, f) for f, n in sorted(copied.items()))
+        if copied else ""))
     L += study.invocations_md(out)
     L += study.coverage_md(out, pts)
 
@@ -458,6 +503,11 @@ def main(argv=None):
     ap.add_argument("--sizes", help="comma list of image sizes in MP (default 8,32; quick 8)")
     ap.add_argument("--k", help="comma list of k to try (default 2,4,8,16,32,64,128)")
     ap.add_argument("--seeds", type=int, help="random box placements per cell (default 3; quick 1)")
+    ap.add_argument("--reuse-from", action="append", metavar="RESULTS",
+                    help="a study-1 results.jsonl drawn by the same model (e.g. experiments/results/ktune/results.jsonl "
+                         "after its node-model rerun): its records of the default placement's points are copied "
+                         "(marked reused_from) instead of simulated again; repeatable. Keys do not say which model "
+                         "drew a record, so never name one of another model")
     study.common_args(ap)
     args = ap.parse_args(argv)
     args.argv = study.portable_argv(sys.argv[1:] if argv is None else argv)
@@ -490,6 +540,14 @@ def main(argv=None):
     except (sweep.SetupError, sweep.RunnerError) as e:
         study.fail(str(e))
     pts = build_points(plan, sizes, kvals, seeds, args.payload)
+    for src in args.reuse_from or ():
+        if not os.path.isfile(src):
+            study.fail("--reuse-from %s: no such file (give a study-1 results.jsonl)" % src)
+    if args.reuse_from and not args.report_only:
+        n = copy_default_records(pts, {m: plan[(m, procs[m][0])][0][0] for m in machines},
+                                 os.path.join(out, "results.jsonl"), args.reuse_from)
+        sys.stderr.write("copied %d record(s) of the default placement from %s\n"
+                         % (n, ", ".join(study.portable_argv(args.reuse_from))))
     recs = study.run(pts, out, runs, args, weight=ktune.weight,
                      row=lambda p: "%s p=%d %s" % (p["machine"], p["procs"], p["placement"]))
     if not recs:

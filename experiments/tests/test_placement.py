@@ -179,6 +179,34 @@ def main():
             check(f.read().count("moved") == rep.count("moved"), "--report-only redraws the same tables")
         rc = placement.main(argv)
         check(rc == 0 and ncalls() == n, "a rerun simulates nothing and repeats no dry run")
+
+        # --reuse-from: study 1's records of the default placement's points (no placement key) are copied
+        k1 = os.path.join(tmp, "ktune.jsonl")
+        for k in (2, 4, 8):
+            pt = {"machine": "lens", "procs": 8, "megapixels": 8, "k": k, "lb": "off", "seed": 1, "payload": "modeled"}
+            sweep.append_record(k1, {"key": sweep.point_key(pt), "point": pt, "status": "ok", "wall_s": 1.0,
+                                     "records": [{"total_s": 0.001 * k, "ks": [k], "overlap_O": 0.3,
+                                                  "compression_ratio": 2.0}]})
+        out2 = os.path.join(tmp, "out2")
+        argv2 = ["--machines", "lens", "--procs", "8", "--sizes", "8", "--k", "2,4,8", "--seeds", "1", "--out", out2,
+                 "--runs-dir", os.path.join(tmp, "runs"), "--sim", fake, "--jobs", "1"]
+        n = ncalls()
+        rc = placement.main(argv2 + ["--reuse-from", k1])
+        with open(os.environ["FAKE_CALLS"]) as f:
+            new = [json.loads(l) for l in f if l.strip()][n:]
+        check(rc == 0 and not [c for c in new if "dry-run" not in c],
+              "--reuse-from: the default's points are copied, not simulated (%d simulations)"
+              % len([c for c in new if "dry-run" not in c]))
+        with open(os.path.join(out2, "cells.csv")) as f:
+            got = {r["placement"]: r for r in csv.DictReader(f)}
+        check(got["block"]["target_k"] == "2" and got["block"]["time_s"] == "0.002",
+              "the copied records' times give the target (k = 2, 2 ms)")
+        with open(os.path.join(out2, "report.md")) as f:
+            rep2 = f.read()
+        check("3 from `../ktune.jsonl`" in rep2, "the report says how many were copied and from where", rep2)
+        recs = sweep.read_results(os.path.join(out2, "results.jsonl"))
+        check(all(r["point"]["placement"] == "block" and r["reused_from"] == "../ktune.jsonl" for r in recs.values()),
+              "copied records carry the placement in their point and reused_from")
     if failures:
         print("%d check(s) failed" % len(failures))
         return 1
