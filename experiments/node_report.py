@@ -153,6 +153,12 @@ def ktune_md(info, bpairs, apairs, ptab):
              "`ktune.targets` (lowest mean `total_s`); the paper's k is Table 1 (`%s`).\n"
              % (len(keep), "-".join(str(n) for n in (nseeds[0], nseeds[-1])) if len(nseeds) > 1 else nseeds[0],
                 len(allcells - set(keep)), shown(paper.tables_path())))
+    if len(nseeds) > 1:
+        few = sorted((c for c in keep if len(keep[c]) < nseeds[-1]),
+                     key=lambda c: (MACHINES.index(c[0]) if c[0] in MACHINES else 99, c[0], c[1], c[2]))
+        L.append("Cells with fewer seeds than %d (the seeds every k has in both): %s%s.\n" % (
+            nseeds[-1], ", ".join("%s p = %d %g MP (%d)" % (c[0], c[1], c[2], len(keep[c])) for c in few[:30]),
+            " and %d more" % (len(few) - 30) if len(few) > 30 else ""))
     ms = order({c[0] for c in keep})
     L.append("| machine | cells | exact before | exact after | within 2x before | within 2x after | mean O at "
              "target before | after | rows where size changes the target: paper | before | after |")
@@ -369,6 +375,10 @@ def report(before_dir, after_dir, ptab, studies=STUDIES):
     L.append("The paper's numbers: Table 1's target k (study 1) and the balancing rule (study 3). Our notes on the "
              "paper (`../shared/paper/METHOD.md`) give no measured times or factors for studies 3-6, so for those "
              "only before and after are shown.\n")
+    pl = os.path.join(after_dir, "placement", "report.md")
+    L.append("Placement comparison (block, cyclic and each machine's default, study 1's cells under the node "
+             "model): %s.\n" % ("`%s` (`experiments/placement.py`)" % shown(pl) if os.path.exists(pl)
+                                else "not in the after folder (`experiments/placement.py` writes it)"))
     parts = {"ktune": lambda i, b, a: ktune_md(i, b, a, ptab), "loadbalance": loadbalance_md,
              "timeline": timeline_md, "strongscale": strongscale_md, "bswap-volume": bswap_md}
     for s in studies:
