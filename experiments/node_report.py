@@ -70,8 +70,10 @@ def load_study(before_dir, after_dir, name):
     b, a = ok_records(bp), ok_records(ap_)
     common = sorted(set(b) & set(a))
     fin = sorted(r.get("finished", "") for k, r in a.items() if k in common and r.get("finished"))
+    same = sum(1 for k in common if [x.get("total_s") for x in b[k]["records"]] ==
+               [x.get("total_s") for x in a[k]["records"]])
     info = {"name": name, "before_path": shown(bp), "after_path": shown(ap_), "before": len(b), "after": len(a),
-            "common": len(common), "before_exists": os.path.exists(bp), "after_exists": os.path.exists(ap_),
+            "common": len(common), "same_total": same, "before_exists": os.path.exists(bp), "after_exists": os.path.exists(ap_),
             "after_finished": (fin[0], fin[-1]) if fin else None}
     return info, [(b[k]["point"], b[k]) for k in common], [(a[k]["point"], a[k]) for k in common]
 
@@ -364,14 +366,17 @@ def report(before_dir, after_dir, ptab, studies=STUDIES):
          "whatever it does to the agreement with the paper. The node model and the machine figures it uses "
          "(with their sources) are described in `docs/cost_model.md` and `docs/machines.md`.\n"
          % (time.strftime("%Y-%m-%d %H:%M"), shown(before_dir), shown(after_dir)),
-         "| study | before: records | after: records | in both | after: finished between |",
-         "|---|---|---|---|---|"]
+         "| study | before: records | after: records | in both | of them with the same `total_s` | after: finished "
+         "between |",
+         "|---|---|---|---|---|---|"]
     for s in studies:
         info = loaded[s][0]
-        L.append("| %s | %s | %s | %d | %s |" % (
+        L.append("| %s | %s | %s | %d | %d | %s |" % (
             s, info["before"] if info["before_exists"] else "no file", info["after"] if info["after_exists"] else "no file",
-            info["common"], "%s and %s" % info["after_finished"] if info["after_finished"] else "-"))
+            info["common"], info["same_total"], "%s and %s" % info["after_finished"] if info["after_finished"] else "-"))
     L.append("")
+    L.append("`same total_s`: simulations whose time did not change at all; if that is every one of a study, its "
+             "after folder may hold records of the old model (keys do not say which model drew a record).\n")
     L.append("The paper's numbers: Table 1's target k (study 1) and the balancing rule (study 3). Our notes on the "
              "paper (`../shared/paper/METHOD.md`) give no measured times or factors for studies 3-6, so for those "
              "only before and after are shown.\n")

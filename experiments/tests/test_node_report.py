@@ -95,8 +95,9 @@ def main():
         check(rc == 0, "the page is written")
         with open(out) as f:
             page = f.read()
-        check("| ktune | 56 | 59 | 54 | 2026-12-15T12:00:00 and 2026-12-15T12:00:00 |" in page,
-              "the header counts the records of each side and those in both", page)
+        # same total_s: intrepid's 28 and lens's 4 MP ones (6 at p = 8, 6 at p = 16 without k = 16)
+        check("| ktune | 56 | 59 | 54 | 40 | 2026-12-15T12:00:00 and 2026-12-15T12:00:00 |" in page,
+              "the header counts the records of each side, those in both and those whose time did not change", page)
         check("**7** (seeds per cell: 2" in page and "1 more cell(s)" in page,
               "study 1: 7 cells compared; the cell missing a k after is left out and counted", page)
         n_i = 4
