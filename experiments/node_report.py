@@ -377,9 +377,10 @@ def report(before_dir, after_dir, ptab, studies=STUDIES):
     L.append("")
     L.append("`same total_s`: simulations whose time did not change at all; if that is every one of a study, its "
              "after folder may hold records of the old model (keys do not say which model drew a record).\n")
-    L.append("The paper's numbers: Table 1's target k (study 1) and the balancing rule (study 3). Our notes on the "
-             "paper (`../shared/paper/METHOD.md`) give no measured times or factors for studies 3-6, so for those "
-             "only before and after are shown.\n")
+    L.append("The paper's numbers: Table 1's target k (study 1) and the balancing rule (study 3). Our copy of "
+             "Table 1 has the target k only (not the paper's O or compression ratios), and our notes on the paper "
+             "(`../shared/paper/METHOD.md`) give no measured times or factors for studies 3-6, so for those only "
+             "before and after are shown.\n")
     pl = os.path.join(after_dir, "placement", "report.md")
     L.append("Placement comparison (block, cyclic and each machine's default, study 1's cells under the node "
              "model): %s.\n" % ("`%s` (`experiments/placement.py`)" % shown(pl) if os.path.exists(pl)
