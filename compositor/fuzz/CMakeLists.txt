@@ -12,7 +12,7 @@ set(core_src ${PROJECT_SOURCE_DIR}/compositor/src)
 file(GLOB core_headers ${PROJECT_SOURCE_DIR}/compositor/include/radixk/*.hpp)
 add_custom_command(
   OUTPUT ${fuzz_bin}
-  COMMAND ${RADIXK_CLANGXX} -std=c++17 -g -O1 -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all
+  COMMAND ${RADIXK_CLANGXX} -std=c++20 -g -O1 -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all
           -I${PROJECT_SOURCE_DIR}/compositor/include
           ${CMAKE_CURRENT_SOURCE_DIR}/fuzz_deserialize.cpp ${core_src}/serialize.cpp ${core_src}/rle.cpp ${core_src}/types.cpp
           -o ${fuzz_bin}
