@@ -16,7 +16,7 @@ set_target_properties(radixk_core PROPERTIES EXPORT_NAME core OUTPUT_NAME radixk
 target_include_directories(radixk_core PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_compile_features(radixk_core PUBLIC cxx_std_17)
+target_compile_features(radixk_core PUBLIC cxx_std_20)
 
 # radixk::imageio — PNG (8-bit, for looking at) and OpenEXR (float, exact).
 find_package(PNG REQUIRED)

@@ -88,6 +88,14 @@ if(RADIXK_BUILD_SMPI)
   target_compile_definitions(radixk-netmodel-check PRIVATE RADIXK_NETMODEL_EXCHANGE="$<TARGET_FILE:netmodel_exchange>")
 endif()
 
+# ---- model engine's world (docs/netmodel.md, "The model engine's world") -------------------
+# Every rank as a coroutine over a ModelTransport; messages timed by NetSim, collectives modelled.
+add_library(radixk_engine src/engine.cpp)
+add_library(radixk::engine ALIAS radixk_engine)
+set_target_properties(radixk_engine PROPERTIES EXPORT_NAME engine OUTPUT_NAME radixk_engine)
+target_link_libraries(radixk_engine PUBLIC radixk_netmodel radixk_core)
+install(TARGETS radixk_engine EXPORT radixkTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
+
 if(RADIXK_BUILD_TESTS)
   add_subdirectory(tests)
 endif()

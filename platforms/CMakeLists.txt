@@ -31,7 +31,7 @@ target_include_directories(radixk_platforms PUBLIC
 target_link_libraries(radixk_platforms
   PUBLIC $<BUILD_INTERFACE:Boost::headers>
   PRIVATE $<BUILD_INTERFACE:nlohmann_json::nlohmann_json>)
-target_compile_features(radixk_platforms PUBLIC cxx_std_17)
+target_compile_features(radixk_platforms PUBLIC cxx_std_20)
 target_compile_definitions(radixk_platforms PRIVATE
   RADIXK_MACHINES_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}/machines"
   RADIXK_MACHINES_INSTALL_DIR="${RADIXK_MACHINES_INSTALL_DIR}"

@@ -25,6 +25,10 @@ if(TARGET models_test_netmodel)
   target_compile_definitions(models_test_netmodel PRIVATE
     RADIXK_TEST_PLATFORM_DATA="${PROJECT_SOURCE_DIR}/platforms/tests/data")
 endif()
+# Model engine's world: coroutine programs on built-in machines.
+if(TARGET models_test_engine)
+  target_link_libraries(models_test_engine PRIVATE radixk_engine)
+endif()
 # The model against SMPI on a few exchange cells (docs/netmodel.md): exact mode (resolve fraction
 # 0) and the default wave mode (0.05), bounds on the round-end errors from the validation grid.
 if(TARGET netmodel_exchange)

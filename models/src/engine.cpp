@@ -1,0 +1,817 @@
+// The model engine's world and transport (engine.hpp; docs/netmodel.md, "The model engine's world").
+#include "radixk/models/engine.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <exception>
+#include <limits>
+#include <string>
+
+#include "radixk/types.hpp"
+
+namespace radixk::models {
+
+namespace {
+constexpr std::uint32_t kNone = 0xffffffffu;
+
+const char* op_name(ModelTransport::Op op) {
+  switch (op) {
+    case ModelTransport::Op::wait_any: return "wait_any";
+    case ModelTransport::Op::wait_all: return "wait_all";
+    case ModelTransport::Op::wait: return "wait";
+    case ModelTransport::Op::allreduce_max: return "allreduce_max";
+    case ModelTransport::Op::allreduce_sum: return "allreduce_sum";
+    case ModelTransport::Op::allgather: return "allgather";
+    case ModelTransport::Op::allgatherv: return "allgatherv";
+    case ModelTransport::Op::barrier: return "barrier";
+  }
+  return "?";
+}
+
+bool is_collective(ModelTransport::Op op) {
+  return op != ModelTransport::Op::wait_any && op != ModelTransport::Op::wait_all && op != ModelTransport::Op::wait;
+}
+}  // namespace
+
+// ---- transport ----------------------------------------------------------------------------------
+
+int ModelTransport::size() const { return world_->p_; }
+
+void ModelTransport::irecv(void* buf, std::size_t cap, int src, int tag, Request* req, Bytes bytes) {
+  if (src < 0 || src >= world_->p_)
+    throw Error("model engine: rank " + std::to_string(rank_) + " posts a receive from rank " + std::to_string(src) +
+                ", outside the " + std::to_string(world_->p_) + " ranks (wildcards are not supported)");
+  if (tag < 0)
+    throw Error("model engine: rank " + std::to_string(rank_) + " posts a receive with tag " + std::to_string(tag) +
+                " (tags must be >= 0; wildcards are not supported)");
+  auto& w = *world_;
+  const std::uint32_t id = w.alloc_req();
+  ModelWorld::Req& r = w.reqs_[id];
+  r.buf = buf;
+  r.n = cap;
+  r.posted = clock_;
+  r.owner = rank_;
+  r.peer = src;
+  r.tag = tag;
+  r.kind = ModelWorld::Kind::recv;
+  r.bytes = bytes;
+  req->id = id;
+  w.post(id, {rank_, src, tag}, false);
+}
+
+void ModelTransport::isend(const void* buf, std::size_t n, int dst, int tag, Request* req, Bytes bytes) {
+  if (dst < 0 || dst >= world_->p_)
+    throw Error("model engine: rank " + std::to_string(rank_) + " sends to rank " + std::to_string(dst) +
+                ", outside the " + std::to_string(world_->p_) + " ranks");
+  if (tag < 0)
+    throw Error("model engine: rank " + std::to_string(rank_) + " sends with tag " + std::to_string(tag) +
+                " (tags must be >= 0)");
+  auto& w = *world_;
+  const std::uint32_t id = w.alloc_req();
+  ModelWorld::Req& r = w.reqs_[id];
+  r.buf = const_cast<void*>(buf);
+  r.n = n;
+  r.posted = clock_;
+  r.owner = rank_;
+  r.peer = dst;
+  r.tag = tag;
+  r.kind = ModelWorld::Kind::send;
+  r.bytes = bytes;
+  req->id = id;
+  w.post(id, {dst, rank_, tag}, true);
+}
+
+using Awaiter = ModelTransport::Awaiter;
+
+Awaiter ModelTransport::wait_any(int n, Request* reqs, int* idx, Status* st, int) {
+  return Awaiter(this, Op::wait_any, {.n = n, .reqs = reqs, .idx = idx, .st = st});
+}
+Awaiter ModelTransport::wait_all(int n, Request* reqs, int) { return Awaiter(this, Op::wait_all, {.n = n, .reqs = reqs}); }
+Awaiter ModelTransport::wait(Request* req, Status* st) { return Awaiter(this, Op::wait, {.n = 1, .reqs = req, .st = st}); }
+Awaiter ModelTransport::send(const void* buf, std::size_t n, int dst, int tag) {
+  return Awaiter(this, Awaiter::SendTag{}, buf, n, dst, tag);
+}
+Awaiter ModelTransport::recv(void* buf, std::size_t cap, int src, int tag) {
+  return Awaiter(this, Awaiter::RecvTag{}, buf, cap, src, tag);
+}
+Awaiter::Awaiter(ModelTransport* t, SendTag, const void* buf, std::size_t n, int dst, int tag)
+    : t_(t), op_(Op::wait), n_(1), reqs_(&own_) {
+  t->isend(buf, n, dst, tag, &own_, Bytes::real);
+}
+Awaiter::Awaiter(ModelTransport* t, RecvTag, void* buf, std::size_t cap, int src, int tag)
+    : t_(t), op_(Op::wait), n_(1), reqs_(&own_) {
+  t->irecv(buf, cap, src, tag, &own_, Bytes::real);
+}
+Awaiter ModelTransport::allreduce_max(const long long* in, long long* out, int n) {
+  return Awaiter(this, Op::allreduce_max, {.n = n, .in = in, .out = out});
+}
+Awaiter ModelTransport::allreduce_sum(const double* in, double* out, int n) {
+  return Awaiter(this, Op::allreduce_sum, {.n = n, .in = in, .out = out});
+}
+Awaiter ModelTransport::allgather(const int* in, int* out) {
+  return Awaiter(this, Op::allgather, {.n = 1, .in = in, .out = out});
+}
+Awaiter ModelTransport::allgatherv(const std::int64_t* in, int n, std::int64_t* out, const int* counts,
+                                   const int* displs) {
+  return Awaiter(this, Op::allgatherv, {.n = n, .in = in, .out = out, .counts = counts, .displs = displs});
+}
+Awaiter ModelTransport::barrier() { return Awaiter(this, Op::barrier, {}); }
+
+bool ModelTransport::Awaiter::satisfied() const {
+  const auto& reqs = t_->world_->reqs_;
+  bool any_active = false;
+  for (int i = 0; i < n_; ++i) {
+    const Request r = reqs_[i];
+    if (r.id == kNone) continue;
+    any_active = true;
+    const bool done = reqs[r.id].done >= 0;
+    if (op_ == Op::wait_any && done) return true;
+    if (op_ != Op::wait_any && !done) return false;
+  }
+  return op_ != Op::wait_any || !any_active;
+}
+
+bool ModelTransport::Awaiter::await_ready() {
+  if (is_collective(op_)) return false;
+  return satisfied();
+}
+
+void ModelTransport::Awaiter::await_suspend(std::coroutine_handle<> h) {
+  handle_ = h;
+  t_->waiting_ = this;
+  auto& w = *t_->world_;
+  if (is_collective(op_)) {
+    try {
+      w.arrive(*this);
+    } catch (...) {
+      t_->waiting_ = nullptr;
+      throw;  // resumes the coroutine with the exception
+    }
+    return;
+  }
+  pending_ = 0;
+  fired_ = false;
+  for (int i = 0; i < n_; ++i) {
+    const Request r = reqs_[i];
+    if (r.id == kNone) continue;
+    auto& q = w.reqs_[r.id];
+    if (q.done < 0) {
+      q.waited = true;
+      ++pending_;
+    }
+  }
+}
+
+void ModelTransport::Awaiter::await_resume() {
+  t_->waiting_ = nullptr;
+  if (is_collective(op_)) return;  // the world set the clock and the results
+  auto& w = *t_->world_;
+  if (op_ == Op::wait_any) {
+    int best = -1;
+    double best_t = 0;
+    for (int i = 0; i < n_; ++i) {
+      const Request r = reqs_[i];
+      if (r.id == kNone) continue;
+      auto& q = w.reqs_[r.id];
+      q.waited = false;
+      if (q.done >= 0 && (best < 0 || q.done < best_t)) {
+        best = i;
+        best_t = q.done;
+      }
+    }
+    if (best < 0) {
+      if (idx_) *idx_ = undefined;
+      return;
+    }
+    const auto& q = w.reqs_[reqs_[best].id];
+    t_->clock_ = std::max(t_->clock_, q.done);
+    if (st_) *st_ = {q.peer, q.tag, q.n};
+    if (idx_) *idx_ = best;
+    w.free_req(reqs_[best].id);
+    reqs_[best] = null_request();
+    return;
+  }
+  // wait_all / wait: every active request is complete
+  for (int i = 0; i < n_; ++i) {
+    const Request r = reqs_[i];
+    if (r.id == kNone) continue;
+    const auto& q = w.reqs_[r.id];
+    t_->clock_ = std::max(t_->clock_, q.done);
+    if (st_ && op_ == Op::wait) *st_ = {q.peer, q.tag, q.n};
+    w.free_req(r.id);
+    reqs_[i] = null_request();
+  }
+}
+
+// ---- world --------------------------------------------------------------------------------------
+
+std::size_t ModelWorld::ChanHash::operator()(const ChanKey& k) const noexcept {
+  std::uint64_t h = static_cast<std::uint32_t>(k.dst);
+  h = h * 0x9E3779B97F4A7C15ull ^ static_cast<std::uint32_t>(k.src);
+  h = h * 0x9E3779B97F4A7C15ull ^ static_cast<std::uint32_t>(k.tag);
+  h ^= h >> 29;
+  return static_cast<std::size_t>(h * 0xBF58476D1CE4E5B9ull);
+}
+
+ModelWorld::ModelWorld(NetTopology& topology, int p, EngineOptions options)
+    : topo_(topology), p_(p), opt_(options), sim_(topology, options.net) {
+  if (p < 1 || p > topology.allocation().procs)
+    throw Error("model engine: " + std::to_string(p) + " ranks, but the allocation has " +
+                std::to_string(topology.allocation().procs) + " (allocate the machine for at least p ranks)");
+  if (opt_.collective_samples < 2)
+    throw Error("model engine: collective_samples must be at least 2, got " + std::to_string(opt_.collective_samples));
+  for (int r = 0; r < p; ++r) ranks_.push_back(ModelTransport(this, r));
+}
+
+ModelTransport& ModelWorld::transport(int rank) {
+  if (rank < 0 || rank >= p_)
+    throw Error("model engine: no rank " + std::to_string(rank) + " (the world has " + std::to_string(p_) + ")");
+  return ranks_[static_cast<std::size_t>(rank)];
+}
+
+const EngineStats& ModelWorld::stats() {
+  stats_.net = sim_.stats();
+  return stats_;
+}
+
+std::uint32_t ModelWorld::alloc_req() {
+  std::uint32_t id;
+  if (free_ != kNone) {
+    id = free_;
+    free_ = reqs_[id].next;
+    reqs_[id] = Req{};
+  } else {
+    if (reqs_.size() >= kNone) throw Error("model engine: more than 2^32 - 1 requests alive");
+    id = static_cast<std::uint32_t>(reqs_.size());
+    reqs_.emplace_back();
+  }
+  ++live_reqs_;
+  stats_.max_requests = std::max(stats_.max_requests, live_reqs_);
+  return id;
+}
+
+void ModelWorld::free_req(std::uint32_t id) {
+  reqs_[id].next = free_;
+  reqs_[id].done = -2;
+  free_ = id;
+  --live_reqs_;
+}
+
+void ModelWorld::post(std::uint32_t id, ChanKey key, bool is_send) {
+  auto it = chans_.find(key);
+  if (it != chans_.end() && it->second.sends != is_send) {  // the oldest unmatched partner
+    Chan& c = it->second;
+    const std::uint32_t other = c.head;
+    c.head = reqs_[other].next;
+    reqs_[other].next = kNone;
+    if (c.head == kNone) chans_.erase(it);
+    if (is_send)
+      match(id, other);
+    else
+      match(other, id);
+    return;
+  }
+  if (it == chans_.end()) {
+    chans_.emplace(key, Chan{id, id, is_send});
+    return;
+  }
+  reqs_[it->second.tail].next = id;
+  it->second.tail = id;
+}
+
+void ModelWorld::match(std::uint32_t s, std::uint32_t r) {
+  Req& S = reqs_[s];
+  Req& R = reqs_[r];
+  if (S.bytes != R.bytes)
+    throw Error("model engine: rank " + std::to_string(S.owner) + " sends to rank " + std::to_string(R.owner) +
+                " with tag " + std::to_string(S.tag) + (S.bytes == Bytes::real ? " real" : " modeled") +
+                " bytes, but the receive expects " + (R.bytes == Bytes::real ? "real" : "modeled") +
+                " bytes (pass the same Bytes on both sides)");
+  if (S.bytes == Bytes::real) {
+    if (S.n > R.n)
+      throw Error("model engine: message truncated (MPI_ERR_TRUNCATE): rank " + std::to_string(S.owner) + " sends " +
+                  std::to_string(S.n) + " bytes to rank " + std::to_string(R.owner) + " with tag " +
+                  std::to_string(S.tag) + ", whose receive has room for " + std::to_string(R.n));
+    if (S.n > 0) std::memcpy(R.buf, S.buf, S.n);
+  }
+  R.n = S.n;  // what the receive's status reports (modeled: the true size, nothing copied)
+  S.partner = r;
+  const double start = std::max(S.posted, R.posted);
+  const std::size_t flow = sim_.post(S.owner, R.owner, static_cast<double>(S.n), start);
+  if (flow != flow_send_.size()) throw std::logic_error("model engine: network flow ids out of step");
+  flow_send_.push_back(s);
+  ++stats_.flows;
+}
+
+void ModelWorld::complete(std::uint32_t id, double time) {
+  Req& q = reqs_[id];
+  q.done = time;
+  if (!q.waited) return;
+  q.waited = false;
+  ModelTransport& t = ranks_[static_cast<std::size_t>(q.owner)];
+  Awaiter* a = t.waiting_;
+  if (!a) return;
+  if (a->op_ == ModelTransport::Op::wait_any)
+    a->fired_ = true;
+  else if (a->pending_ > 0)
+    --a->pending_;
+  if ((a->fired_ || a->pending_ == 0) && !t.queued_) {
+    t.queued_ = true;
+    touched_.push_back(t.rank_);
+  }
+}
+
+void ModelWorld::enqueue(ModelTransport& t) {
+  t.queued_ = true;
+  ready_.push_back(&t);
+}
+
+void ModelWorld::arrive(Awaiter& a) {
+  ModelTransport& t = *a.t_;
+  if (coll_arrived_ == 0) {
+    coll_op_ = a.op_;
+    coll_n_ = a.n_;
+    coll_time_ = t.clock_;
+  } else if (a.op_ != coll_op_ || (a.op_ != ModelTransport::Op::allgatherv && a.n_ != coll_n_)) {
+    throw Error("model engine: rank " + std::to_string(t.rank_) + " enters " + op_name(a.op_) + " of " +
+                std::to_string(a.n_) + " elements while " + std::to_string(coll_arrived_) + " ranks are in " +
+                op_name(coll_op_) + " of " + std::to_string(coll_n_) +
+                " (every rank must call the same collectives in the same order)");
+  }
+  if (a.n_ < 0) throw Error("model engine: rank " + std::to_string(t.rank_) + " passes a negative count to a collective");
+  coll_time_ = std::max(coll_time_, t.clock_);
+  if (++coll_arrived_ == p_) finish_collective();
+}
+
+void ModelWorld::finish_collective() {
+  using Op = ModelTransport::Op;
+  const auto aw = [&](int r) -> Awaiter& { return *ranks_[static_cast<std::size_t>(r)].waiting_; };
+  const auto n = static_cast<std::size_t>(coll_n_);
+  double cost = 0;
+  switch (coll_op_) {
+    case Op::allreduce_max: {
+      std::vector<long long> acc(static_cast<const long long*>(aw(0).in_), static_cast<const long long*>(aw(0).in_) + n);
+      for (int r = 1; r < p_; ++r) {
+        const auto* in = static_cast<const long long*>(aw(r).in_);
+        for (std::size_t i = 0; i < n; ++i) acc[i] = std::max(acc[i], in[i]);
+      }
+      for (int r = 0; r < p_; ++r)
+        if (n) std::memcpy(aw(r).out_, acc.data(), n * sizeof(long long));
+      cost = collective_cost(coll_op_, n * sizeof(long long));
+      break;
+    }
+    case Op::allreduce_sum: {
+      // Summed in rank order (SMPI's recursive doubling adds in another order: the last bits may differ).
+      std::vector<double> acc(n, 0.0);
+      for (int r = 0; r < p_; ++r) {
+        const auto* in = static_cast<const double*>(aw(r).in_);
+        for (std::size_t i = 0; i < n; ++i) acc[i] += in[i];
+      }
+      for (int r = 0; r < p_; ++r)
+        if (n) std::memcpy(aw(r).out_, acc.data(), n * sizeof(double));
+      cost = collective_cost(coll_op_, n * sizeof(double));
+      break;
+    }
+    case Op::allgather: {
+      std::vector<int> all(static_cast<std::size_t>(p_));
+      for (int r = 0; r < p_; ++r) all[static_cast<std::size_t>(r)] = *static_cast<const int*>(aw(r).in_);
+      for (int r = 0; r < p_; ++r) std::memcpy(aw(r).out_, all.data(), all.size() * sizeof(int));
+      cost = collective_cost(coll_op_, sizeof(int));
+      break;
+    }
+    case Op::allgatherv: {
+      // Every rank must pass the same counts and displacements (rank 0's are used).
+      const int* counts = aw(0).counts_;
+      const int* displs = aw(0).displs_;
+      std::size_t extent = 0;
+      std::vector<double> block(static_cast<std::size_t>(p_));
+      for (int r = 0; r < p_; ++r) {
+        if (aw(r).n_ != counts[r] || counts[r] < 0 || displs[r] < 0)
+          throw Error("model engine: allgatherv: rank " + std::to_string(r) + " sends " + std::to_string(aw(r).n_) +
+                      " elements but counts[" + std::to_string(r) + "] is " + std::to_string(counts[r]) +
+                      " (displacement " + std::to_string(displs[r]) + ")");
+        extent = std::max(extent, static_cast<std::size_t>(displs[r]) + static_cast<std::size_t>(counts[r]));
+        block[static_cast<std::size_t>(r)] = static_cast<double>(counts[r]) * sizeof(std::int64_t);
+      }
+      std::vector<std::int64_t> all(extent, 0);
+      for (int r = 0; r < p_; ++r)
+        if (counts[r])
+          std::memcpy(all.data() + displs[r], aw(r).in_, static_cast<std::size_t>(counts[r]) * sizeof(std::int64_t));
+      for (int r = 0; r < p_; ++r)
+        if (extent) std::memcpy(aw(r).out_, all.data(), extent * sizeof(std::int64_t));
+      cost = cost_allgatherv(block);
+      break;
+    }
+    case Op::barrier: cost = collective_cost(coll_op_, 0); break;
+    default: throw std::logic_error("model engine: not a collective");
+  }
+  const double done = coll_time_ + cost;
+  for (int r = 0; r < p_; ++r) {
+    ModelTransport& t = ranks_[static_cast<std::size_t>(r)];
+    t.clock_ = done;
+    enqueue(t);
+  }
+  coll_arrived_ = 0;
+  ++stats_.collectives;
+}
+
+std::string ModelWorld::describe_wait(const ModelTransport& t) {
+  std::string s = "rank " + std::to_string(t.rank_);
+  const Awaiter* a = t.waiting_;
+  if (!a) return s + " is suspended outside the transport";
+  if (is_collective(a->op_))
+    return s + " is in " + op_name(a->op_) + " (" + std::to_string(coll_arrived_) + " of " + std::to_string(p_) +
+           " ranks arrived)";
+  s += std::string(" waits (") + op_name(a->op_) + ") for";
+  int shown = 0;
+  for (int i = 0; i < a->n_ && shown < 3; ++i) {
+    const Request r = a->reqs_[i];
+    if (r.id == kNone) continue;
+    const Req& q = reqs_[r.id];
+    if (q.done >= 0) continue;
+    const bool matched = q.kind == Kind::send ? q.partner != kNone : false;
+    s += std::string(shown ? "," : "") + (q.kind == Kind::send ? " a send to rank " : " a receive from rank ") +
+         std::to_string(q.peer) + " tag " + std::to_string(q.tag) + (matched ? " (in flight)" : " (unmatched)");
+    ++shown;
+  }
+  return s;
+}
+
+void ModelWorld::run(std::vector<Task<void>>& tasks) {
+  if (tasks.size() != static_cast<std::size_t>(p_))
+    throw Error("model engine: run needs one task per rank: " + std::to_string(tasks.size()) + " tasks for " +
+                std::to_string(p_) + " ranks");
+  int finished = 0;
+  const auto check = [&](int r) {
+    auto& task = tasks[static_cast<std::size_t>(r)];
+    if (!task.done()) return;
+    ++finished;
+    try {
+      task.result();
+    } catch (const std::exception& e) {
+      std::throw_with_nested(Error("model engine: rank " + std::to_string(r) + " failed: " + e.what()));
+    } catch (...) {
+      std::throw_with_nested(Error("model engine: rank " + std::to_string(r) + " failed (not a std::exception)"));
+    }
+  };
+  for (int r = 0; r < p_; ++r) {
+    if (!tasks[static_cast<std::size_t>(r)].valid())
+      throw Error("model engine: the task of rank " + std::to_string(r) + " is empty");
+  }
+  for (int r = 0; r < p_; ++r) {
+    tasks[static_cast<std::size_t>(r)].start();
+    ++stats_.resumes;
+    check(r);
+  }
+  std::vector<NetSim::Completion> done;
+  for (;;) {
+    while (!ready_.empty()) {
+      ModelTransport* t = ready_.front();
+      ready_.pop_front();
+      t->queued_ = false;
+      Awaiter* a = t->waiting_;
+      if (!a) throw std::logic_error("model engine: a ready rank is not waiting");
+      ++stats_.resumes;
+      a->handle_.resume();
+      check(t->rank_);
+    }
+    if (finished == p_) break;
+    if (!sim_.step(done)) {
+      std::string msg = "model engine: deadlock: " + std::to_string(p_ - finished) +
+                        " ranks wait and no message is in flight: ";
+      int shown = 0;
+      for (int r = 0; r < p_ && shown < 4; ++r) {
+        if (tasks[static_cast<std::size_t>(r)].done()) continue;
+        msg += (shown ? "; " : "") + describe_wait(ranks_[static_cast<std::size_t>(r)]);
+        ++shown;
+      }
+      if (p_ - finished > shown) msg += "; ...";
+      throw Error(msg);
+    }
+    for (const auto& c : done) {
+      const std::uint32_t s = flow_send_[c.flow];
+      const std::uint32_t r = reqs_[s].partner;
+      complete(r, c.time);
+      complete(s, c.time);
+    }
+    std::sort(touched_.begin(), touched_.end());
+    for (const int r : touched_) ready_.push_back(&ranks_[static_cast<std::size_t>(r)]);
+    touched_.clear();
+  }
+}
+
+// ---- collective cost model ------------------------------------------------------------------------
+//
+// SMPI runs the project's collectives with smpi/coll-selector:ompi, smpi/allreduce:rdb and
+// smpi/bcast:binomial_tree (platforms/src/run_files.cpp, smpi_cfg). The algorithms and the ompi
+// decision rules below are read from SimGrid 3.32 (src/smpi/colls/smpi_openmpi_selector.cpp,
+// allreduce/allreduce-rdb.cpp, allgather/*, allgatherv/*, barrier/barrier-ompi.cpp,
+// bcast/bcast-binomial-tree.cpp). Each algorithm is a sequence of rounds; a round costs its
+// slowest message alone on its route: route latency + (bytes + 16-byte envelope) / the route's
+// slowest link (and CM02's TCP-gamma bound), as one flow of NetSim would with nothing else on
+// the network. What this ignores:
+//  - contention: the round's own messages sharing links (a torus link or a NIC crossed by
+//    several of the round's messages; a root receiving from everyone at once, as in the linear
+//    gatherv and barrier), and the point-to-point flows in flight at the same time;
+//  - skew: ranks enter at different times and SMPI lets early ones start their rounds; here the
+//    collective starts when the last rank arrives and every round waits for the slowest pair;
+//  - the rounds' sub-steps are charged in sequence per rank (a receive-then-copy is latency +
+//    latency), which is SimGrid's order, but the local copies (self sendrecv over the loopback
+//    route) are charged as messages, and Datatype::copy (free with simulate-computation:no) not;
+//  - the non-power-of-two fix-up sends of recursive-doubling allgather are not charged.
+// For large p a round's slowest message is looked for among `collective_samples` ranks spread
+// evenly over the ranks the round involves (first and last included), not all p: a lower bound
+// on the true maximum, exact where the network is uniform (a flat cluster, a torus ring's
+// neighbours). Ring-like algorithms with p - 1 rounds (only chosen for large messages) are
+// charged (rounds) x (the slowest sampled message of one round with the largest block): an upper
+// bound on per-round variation. Costs depend only on (operation, bytes) except allgatherv's; they
+// are cached.
+
+double ModelWorld::message_cost(int src, int dst, double bytes) {
+  const std::uint64_t key = static_cast<std::uint64_t>(src) * static_cast<std::uint64_t>(p_) + static_cast<std::uint64_t>(dst);
+  auto it = hops_.find(key);
+  if (it == hops_.end()) {
+    const NetRoute r = topo_.route(src, dst);
+    Hop h{r.latency, r.bound};
+    if (r.latency > 0 && opt_.net.tcp_gamma > 0) {
+      const double gamma = opt_.net.tcp_gamma / (2 * r.latency);
+      h.bandwidth = h.bandwidth < 0 ? gamma : std::min(h.bandwidth, gamma);
+    }
+    it = hops_.emplace(key, h).first;
+  }
+  const Hop& h = it->second;
+  return h.latency + (h.bandwidth > 0 ? (bytes + opt_.net.envelope_bytes) / h.bandwidth : 0.0);
+}
+
+namespace {
+/// max over i in [0, count) of f(i), or over `samples` i spread evenly (first and last included).
+template <class F>
+double max_over(long long count, int samples, F&& f) {
+  double best = 0;
+  if (count <= 0) return 0;
+  if (count <= samples) {
+    for (long long i = 0; i < count; ++i) best = std::max(best, f(i));
+    return best;
+  }
+  long long last = -1;
+  for (int s = 0; s < samples; ++s) {
+    const long long i = static_cast<long long>((static_cast<double>(s) * static_cast<double>(count - 1)) / (samples - 1));
+    if (i == last) continue;
+    last = i;
+    best = std::max(best, f(i));
+  }
+  return best;
+}
+int floor_pow2(int p) {
+  int k = 1;
+  while (k <= p / 2) k <<= 1;
+  return k;
+}
+}  // namespace
+
+double ModelWorld::cost_bcast(double bytes, int root) {
+  // bcast__binomial_tree: round mask: relative ranks [0, mask) send to + mask.
+  const int S = opt_.collective_samples;
+  double t = 0;
+  for (int mask = 1; mask < p_; mask <<= 1) {
+    const long long senders = std::min(mask, p_ - mask);
+    t += max_over(senders, S, [&](long long i) {
+      const int rel = static_cast<int>(i);
+      return message_cost((rel + root) % p_, (rel + mask + root) % p_, bytes);
+    });
+  }
+  return t;
+}
+
+double ModelWorld::cost_allreduce(double b) {
+  // allreduce__rdb: a self copy; non-power-of-two: the even ranks below 2 rem hand their data to
+  // the next; recursive doubling among pof2 ranks (the higher rank of a pair copies the result
+  // back to itself, a self sendrecv); the odd ranks below 2 rem hand the result back.
+  const int S = opt_.collective_samples;
+  const int pof2 = floor_pow2(p_), rem = p_ - pof2;
+  const auto real = [&](int nr) { return nr < rem ? 2 * nr + 1 : nr + rem; };
+  double t = max_over(p_, S, [&](long long r) { return message_cost(static_cast<int>(r), static_cast<int>(r), b); });
+  if (rem > 0)
+    t += max_over(rem, S, [&](long long i) { return message_cost(static_cast<int>(2 * i), static_cast<int>(2 * i + 1), b); });
+  for (int mask = 1; mask < pof2; mask <<= 1) {
+    t += max_over(pof2, S, [&](long long nr) {
+      const int rank = real(static_cast<int>(nr)), dst = real(static_cast<int>(nr) ^ mask);
+      return message_cost(rank, dst, b) + (dst > rank ? message_cost(rank, rank, b) : 0.0);
+    });
+  }
+  if (rem > 0)
+    t += max_over(rem, S, [&](long long i) { return message_cost(static_cast<int>(2 * i + 1), static_cast<int>(2 * i), b); });
+  return t;
+}
+
+double ModelWorld::cost_allgather(double block) {
+  const int S = opt_.collective_samples;
+  const int p = p_;
+  const double total = block;  // SimGrid 3.32's allgather__ompi decides on dsize x scount (one rank's block)
+  enum { bruck = 2, rdb = 3, ring = 4, neighbor = 5, pair = 6 };
+  int alg;
+  if (p == 2) alg = pair;
+  else if (p < 32) alg = rdb;
+  else if (p < 64) alg = total < 1024 ? rdb : total < 65536 ? neighbor : ring;
+  else if (p < 128) alg = total < 512 ? rdb : total < 65536 ? neighbor : ring;
+  else if (p < 256) alg = total < 512 ? rdb : total < 131072 ? neighbor : total < 524288 ? ring : total < 1048576 ? neighbor : ring;
+  else if (p < 512) alg = total < 32 ? rdb : total < 128 ? bruck : total < 1024 ? rdb : total < 131072 ? neighbor : total < 524288 ? ring : total < 1048576 ? neighbor : ring;
+  else if (p < 1024) alg = total < 64 ? rdb : total < 256 ? bruck : total < 2048 ? rdb : neighbor;
+  else if (p < 2048) alg = total < 4 ? rdb : total < 8 ? bruck : total < 16 ? rdb : total < 32 ? bruck : total < 256 ? rdb : total < 512 ? bruck : total < 4096 ? rdb : neighbor;
+  else if (p < 4096) alg = total < 32 ? bruck : total < 128 ? rdb : total < 512 ? bruck : total < 4096 ? rdb : neighbor;
+  else alg = total < 2 ? rdb : total < 8 ? bruck : total < 16 ? rdb : total < 512 ? bruck : total < 4096 ? rdb : neighbor;
+  if (p == 1) return message_cost(0, 0, block);
+  const auto self = [&](double bytes) {
+    return max_over(p, S, [&](long long r) { return message_cost(static_cast<int>(r), static_cast<int>(r), bytes); });
+  };
+  const auto ring_cost = [&](double rounds, double bytes) {
+    return rounds * max_over(p, S, [&](long long r) { return message_cost(static_cast<int>(r), static_cast<int>((r + 1) % p), bytes); });
+  };
+  if (alg == neighbor && p % 2) alg = ring;  // Open MPI's neighbour exchange needs an even p
+  switch (alg) {
+    case pair:
+      return self(block) + std::max(message_cost(0, 1, block), message_cost(1, 0, block));
+    case rdb: {
+      double t = self(block);
+      for (int mask = 1; mask < p; mask <<= 1)
+        t += max_over(p, S, [&](long long r) {
+          const int dst = static_cast<int>(r) ^ mask;
+          return dst < p ? message_cost(static_cast<int>(r), dst, mask * block) : 0.0;
+        });
+      return t;
+    }
+    case bruck: {
+      double t = 0;
+      int pof2 = 1;
+      for (; pof2 <= p / 2; pof2 *= 2)
+        t += max_over(p, S, [&](long long r) { return message_cost(static_cast<int>(r), static_cast<int>((r - pof2 + p) % p), pof2 * block); });
+      if (p - pof2 > 0)
+        t += max_over(p, S, [&](long long r) { return message_cost(static_cast<int>(r), static_cast<int>((r - pof2 + p) % p), (p - pof2) * block); });
+      t += max_over(p, S, [&](long long r) {
+        const int rr = static_cast<int>(r);
+        return message_cost(rr, rr, (p - rr) * block) + (rr ? message_cost(rr, rr, rr * block) : 0.0);
+      });
+      return t;
+    }
+    case ring: return ring_cost(p - 1, block);
+    default: {  // neighbour exchange: one block with the first neighbour, then p/2 - 1 rounds of two
+      double t = max_over(p, S, [&](long long r) {
+        const int rr = static_cast<int>(r);
+        return message_cost(rr, rr % 2 ? rr - 1 : rr + 1, block);
+      });
+      t += (p / 2 - 1) * max_over(p, S, [&](long long r) {
+        const int rr = static_cast<int>(r);
+        return std::max(message_cost(rr, (rr + 1) % p, 2 * block), message_cost(rr, (rr - 1 + p) % p, 2 * block));
+      });
+      return t;
+    }
+  }
+}
+
+double ModelWorld::cost_allgatherv(const std::vector<double>& block) {
+  const int S = opt_.collective_samples;
+  const int p = p_;
+  double total = 0, biggest = 0;
+  std::vector<double> prefix(static_cast<std::size_t>(p) + 1, 0.0);
+  for (int r = 0; r < p; ++r) {
+    total += block[static_cast<std::size_t>(r)];
+    biggest = std::max(biggest, block[static_cast<std::size_t>(r)]);
+    prefix[static_cast<std::size_t>(r) + 1] = total;
+  }
+  const double per = std::floor(total / p);  // SimGrid 3.32 decides on total / p
+  enum { gb = 1, bruck = 2, ring = 3, neighbor = 4, pair = 5 };
+  int alg;
+  if (p == 2) alg = per < 2048 ? ring : per < 4096 ? pair : per < 8192 ? ring : pair;
+  else if (p < 8) alg = per < 256 ? gb : per < 4096 ? neighbor : per < 8192 ? ring : per < 16384 ? neighbor : per < 262144 ? bruck : neighbor;
+  else if (p < 16) alg = per < 1024 ? gb : bruck;
+  else if (p < 32) alg = per < 128 ? gb : per < 262144 ? bruck : ring;
+  else if (p < 64) alg = per < 256 ? gb : per < 8192 ? bruck : ring;
+  else if (p < 128) alg = per < 256 ? gb : per < 4096 ? bruck : ring;
+  else if (p < 256) alg = per < 1024 ? bruck : per < 65536 ? neighbor : ring;
+  else if (p < 512) alg = per < 1024 ? bruck : ring;
+  else if (p < 1024) alg = per < 512 ? bruck : per < 1024 ? gb : per < 4096 ? bruck : per < 1048576 ? neighbor : ring;
+  else alg = per < 4096 ? bruck : neighbor;
+  if (p == 1) return message_cost(0, 0, block[0]);
+  if (alg == neighbor && p % 2) alg = ring;
+  const auto range = [&](int first, int count) {  // bytes of blocks first .. first + count - 1 (mod p)
+    const int end = first + count;
+    if (end <= p) return prefix[static_cast<std::size_t>(end)] - prefix[static_cast<std::size_t>(first)];
+    return total - prefix[static_cast<std::size_t>(first)] + prefix[static_cast<std::size_t>(end - p)];
+  };
+  switch (alg) {
+    case gb: {  // gatherv to rank 0 (linear: all at once), then a binomial bcast of everything
+      const double t = max_over(p - 1, S, [&](long long i) {
+        const int r = static_cast<int>(i) + 1;
+        return message_cost(r, 0, block[static_cast<std::size_t>(r)]);
+      });
+      return t + cost_bcast(total, 0);
+    }
+    case bruck: {  // distance d = 1, 2, 4, ...: rank r sends the blocks it holds, r .. r + d - 1, to r - d
+      double t = 0;
+      for (int d = 1; d < p; d <<= 1) {
+        const int cnt = std::min(d, p - d);
+        t += max_over(p, S, [&](long long r) {
+          const int rr = static_cast<int>(r);
+          return message_cost(rr, (rr - d + p) % p, range(rr, cnt));
+        });
+      }
+      return t;
+    }
+    case pair:
+      return std::max(message_cost(0, 1, block[0]), message_cost(1, 0, block[1]));
+    case ring: {  // p - 1 rounds; round j: rank r forwards block r - j to r + 1
+      if (p <= S) {
+        double t = 0;
+        for (int j = 0; j < p - 1; ++j)
+          t += max_over(p, S, [&](long long r) {
+            const int rr = static_cast<int>(r);
+            return message_cost(rr, (rr + 1) % p, block[static_cast<std::size_t>((rr - j + p) % p)]);
+          });
+        return t;
+      }
+      return (p - 1) * max_over(p, S, [&](long long r) { return message_cost(static_cast<int>(r), static_cast<int>((r + 1) % p), biggest); });
+    }
+    default: {  // neighbour exchange: own block with the first neighbour, then p/2 - 1 rounds of two blocks
+      double t = max_over(p, S, [&](long long r) {
+        const int rr = static_cast<int>(r);
+        return message_cost(rr, rr % 2 ? rr - 1 : rr + 1, block[static_cast<std::size_t>(rr)]);
+      });
+      t += (p / 2 - 1) * max_over(p, S, [&](long long r) {
+        const int rr = static_cast<int>(r);
+        return std::max(message_cost(rr, (rr + 1) % p, 2 * biggest), message_cost(rr, (rr - 1 + p) % p, 2 * biggest));
+      });
+      return t;
+    }
+  }
+}
+
+double ModelWorld::cost_barrier() {
+  const int S = opt_.collective_samples;
+  const int p = p_;
+  if (p == 1) return 0;
+  const auto rdb = [&]() {  // recursive doubling of empty messages (non-power-of-two: pre and post steps)
+    const int pof2 = floor_pow2(p), rem = p - pof2;
+    const auto real = [&](int nr) { return nr < rem ? 2 * nr + 1 : nr + rem; };
+    double t = 0;
+    if (rem > 0) t += max_over(rem, S, [&](long long i) { return message_cost(static_cast<int>(2 * i), static_cast<int>(2 * i + 1), 0); });
+    for (int mask = 1; mask < pof2; mask <<= 1)
+      t += max_over(pof2, S, [&](long long nr) { return message_cost(real(static_cast<int>(nr)), real(static_cast<int>(nr) ^ mask), 0); });
+    if (rem > 0) t += max_over(rem, S, [&](long long i) { return message_cost(static_cast<int>(2 * i + 1), static_cast<int>(2 * i), 0); });
+    return t;
+  };
+  const auto bruck = [&]() {
+    double t = 0;
+    for (int d = 1; d < p; d <<= 1)
+      t += max_over(p, S, [&](long long r) { return message_cost(static_cast<int>(r), static_cast<int>((r + d) % p), 0); });
+    return t;
+  };
+  const auto tree = [&]() {
+    int depth = 1;
+    while (depth < p) depth <<= 1;
+    double t = 0;
+    for (int jump = 1; jump < depth; jump <<= 1) {  // up: r + jump sends to r, r a multiple of 2 jump
+      const long long pairs = (p - jump + 2LL * jump - 1) / (2LL * jump);
+      const double c = max_over(pairs, S, [&](long long i) {
+        const int r = static_cast<int>(i * 2 * jump);
+        return message_cost(r + jump, r, 0);
+      });
+      t += 2 * c;  // the same pairs again on the way down, reversed
+    }
+    return t;
+  };
+  if (p == 2) return std::max(message_cost(0, 1, 0), message_cost(1, 0, 0));
+  if (p < 4) return rdb();
+  if (p < 8)  // linear: everyone to rank 0, then rank 0 to everyone
+    return max_over(p - 1, S, [&](long long i) { return message_cost(static_cast<int>(i) + 1, 0, 0); }) +
+           max_over(p - 1, S, [&](long long i) { return message_cost(0, static_cast<int>(i) + 1, 0); });
+  if (p < 64) return rdb();
+  if (p < 256) return bruck();
+  if (p < 512) return tree();
+  if (p < 1024) return bruck();
+  if (p < 4096) return tree();
+  return bruck();
+}
+
+double ModelWorld::collective_cost(ModelTransport::Op op, std::size_t bytes) {
+  using Op = ModelTransport::Op;
+  const std::uint64_t key = (static_cast<std::uint64_t>(op) << 56) ^ static_cast<std::uint64_t>(bytes);
+  if (op != Op::allgatherv) {
+    auto it = costs_.find(key);
+    if (it != costs_.end()) return it->second;
+  }
+  double c = 0;
+  const auto b = static_cast<double>(bytes);
+  switch (op) {
+    case Op::allreduce_max:
+    case Op::allreduce_sum: c = cost_allreduce(b); break;
+    case Op::allgather: c = cost_allgather(b); break;
+    case Op::allgatherv: return cost_allgatherv(std::vector<double>(static_cast<std::size_t>(p_), b));
+    case Op::barrier: c = cost_barrier(); break;
+    default: throw Error(std::string("model engine: ") + op_name(op) + " is not a collective");
+  }
+  costs_.emplace(key, c);
+  return c;
+}
+
+}  // namespace radixk::models
