@@ -297,6 +297,7 @@ void ModelWorld::match(std::uint32_t s, std::uint32_t r) {
   }
   R.n = S.n;  // what the receive's status reports (modeled: the true size, nothing copied)
   S.partner = r;
+  R.partner = s;
   const double start = std::max(S.posted, R.posted);
   const std::size_t flow = sim_.post(S.owner, R.owner, static_cast<double>(S.n), start);
   if (flow != flow_send_.size()) throw std::logic_error("model engine: network flow ids out of step");
@@ -430,7 +431,7 @@ std::string ModelWorld::describe_wait(const ModelTransport& t) {
     if (r.id == kNone) continue;
     const Req& q = reqs_[r.id];
     if (q.done >= 0) continue;
-    const bool matched = q.kind == Kind::send ? q.partner != kNone : false;
+    const bool matched = q.partner != kNone;
     s += std::string(shown ? "," : "") + (q.kind == Kind::send ? " a send to rank " : " a receive from rank ") +
          std::to_string(q.peer) + " tag " + std::to_string(q.tag) + (matched ? " (in flight)" : " (unmatched)");
     ++shown;
@@ -654,7 +655,7 @@ double ModelWorld::cost_allgather(double block) {
       });
       return t;
     }
-    case ring: return ring_cost(p - 1, block);
+    case ring: return self(block) + ring_cost(p - 1, block);
     default: {  // neighbour exchange: one block with the first neighbour, then p/2 - 1 rounds of two
       double t = max_over(p, S, [&](long long r) {
         const int rr = static_cast<int>(r);
@@ -718,9 +719,10 @@ double ModelWorld::cost_allgatherv(const std::vector<double>& block) {
       }
       return t;
     }
-    case pair:
-      return std::max(message_cost(0, 1, block[0]), message_cost(1, 0, block[1]));
-    case ring: {  // p - 1 rounds; round j: rank r forwards block r - j to r + 1
+    case pair:  // a self copy, then one exchange
+      return std::max(message_cost(0, 0, block[0]), message_cost(1, 1, block[1])) +
+             std::max(message_cost(0, 1, block[0]), message_cost(1, 0, block[1]));
+    case ring: {  // mpich ring (local copy free): p - 1 rounds; round j: rank r forwards block r - j to r + 1
       if (p <= S) {
         double t = 0;
         for (int j = 0; j < p - 1; ++j)
@@ -750,14 +752,14 @@ double ModelWorld::cost_barrier() {
   const int S = opt_.collective_samples;
   const int p = p_;
   if (p == 1) return 0;
-  const auto rdb = [&]() {  // recursive doubling of empty messages (non-power-of-two: pre and post steps)
+  const auto rdb = [&]() {  // recursive doubling of empty messages among the first pof2 ranks;
+    // the ranks beyond pof2 pair with rank - pof2 before and after (Open MPI's extra steps)
     const int pof2 = floor_pow2(p), rem = p - pof2;
-    const auto real = [&](int nr) { return nr < rem ? 2 * nr + 1 : nr + rem; };
     double t = 0;
-    if (rem > 0) t += max_over(rem, S, [&](long long i) { return message_cost(static_cast<int>(2 * i), static_cast<int>(2 * i + 1), 0); });
+    if (rem > 0) t += max_over(rem, S, [&](long long i) { return message_cost(static_cast<int>(pof2 + i), static_cast<int>(i), 0); });
     for (int mask = 1; mask < pof2; mask <<= 1)
-      t += max_over(pof2, S, [&](long long nr) { return message_cost(real(static_cast<int>(nr)), real(static_cast<int>(nr) ^ mask), 0); });
-    if (rem > 0) t += max_over(rem, S, [&](long long i) { return message_cost(static_cast<int>(2 * i + 1), static_cast<int>(2 * i), 0); });
+      t += max_over(pof2, S, [&](long long r) { return message_cost(static_cast<int>(r), static_cast<int>(r) ^ mask, 0); });
+    if (rem > 0) t += max_over(rem, S, [&](long long i) { return message_cost(static_cast<int>(i), static_cast<int>(pof2 + i), 0); });
     return t;
   };
   const auto bruck = [&]() {

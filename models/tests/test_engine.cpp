@@ -399,15 +399,17 @@ TEST(ModelEngine, CollectivesComputeTheRightResultsAndTakeAtLeastLogPLatencies) 
 }
 
 TEST(ModelEngine, CollectivesAtScaleSampleRounds) {
-  // 4,096 ranks (intrepid's 1,024 nodes): the round costs come from a sample of ranks, not p^2 pairs.
-  Machine m("intrepid", 4096);
-  rm::ModelWorld w(m.topo, 4096);
+  // 1,024 ranks (intrepid's 256 nodes; no message in the network): the round costs come from
+  // a sample of 256 ranks per round, not from every pair.
+  Machine m("intrepid", 1024);
+  rm::ModelWorld w(m.topo, 1024);
   auto tasks = spawn(w, one_allreduce);
   w.run(tasks);
   const double c = w.collective_cost(Transport::Op::allreduce_max, 8);
-  EXPECT_DOUBLE_EQ(w.transport(4095).now(), c);
-  EXPECT_GE(c, 12 * m.topo.route(0, 1).latency);
-  EXPECT_EQ(w.stats().resumes, 2u * 4096);
+  EXPECT_DOUBLE_EQ(w.transport(1023).now(), c);
+  EXPECT_GE(c, 10 * m.topo.route(0, 1).latency);
+  EXPECT_EQ(w.stats().resumes, 2u * 1024);
+  EXPECT_EQ(w.stats().collectives, 1u);
 }
 
 TEST(ModelEngine, PerRankStateIsSmall) {

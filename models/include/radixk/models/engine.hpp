@@ -189,7 +189,7 @@ class ModelWorld {
     double done = -1;  // completion time once complete
     std::int32_t owner = 0, peer = 0, tag = 0;
     std::uint32_t next = ModelTransport::kNone;     // channel FIFO / free list
-    std::uint32_t partner = ModelTransport::kNone;  // send: the matched receive
+    std::uint32_t partner = ModelTransport::kNone;  // the matched request, once matched
     Kind kind = Kind::send;
     Bytes bytes = Bytes::real;
     bool waited = false;  // its owner is suspended waiting for it
