@@ -29,6 +29,10 @@ endif()
 if(TARGET models_test_engine)
   target_link_libraries(models_test_engine PRIVATE radixk_engine)
 endif()
+# One frame of the library's round engine for every rank on the model engine.
+if(TARGET models_test_engine_frame)
+  target_link_libraries(models_test_engine_frame PRIVATE radixk_engine radixk_ktable)
+endif()
 # The model against SMPI on a few exchange cells (docs/netmodel.md): exact mode (resolve fraction
 # 0) and the default wave mode (0.05), bounds on the round-end errors from the validation grid.
 if(TARGET netmodel_exchange)
