@@ -508,26 +508,26 @@ void ModelWorld::run(std::vector<Task<void>>& tasks) {
 // smpi/bcast:binomial_tree (platforms/src/run_files.cpp, smpi_cfg). The algorithms and the ompi
 // decision rules below are read from SimGrid 3.32 (src/smpi/colls/smpi_openmpi_selector.cpp,
 // allreduce/allreduce-rdb.cpp, allgather/*, allgatherv/*, barrier/barrier-ompi.cpp,
-// bcast/bcast-binomial-tree.cpp). Each algorithm is a sequence of rounds; a round costs its
-// slowest message alone on its route: route latency + (bytes + 16-byte envelope) / the route's
-// slowest link (and CM02's TCP-gamma bound), as one flow of NetSim would with nothing else on
-// the network. What this ignores:
-//  - contention: the round's own messages sharing links (a torus link or a NIC crossed by
-//    several of the round's messages; a root receiving from everyone at once, as in the linear
-//    gatherv and barrier), and the point-to-point flows in flight at the same time;
-//  - skew: ranks enter at different times and SMPI lets early ones start their rounds; here the
-//    collective starts when the last rank arrives and every round waits for the slowest pair;
-//  - the rounds' sub-steps are charged in sequence per rank (a receive-then-copy is latency +
-//    latency), which is SimGrid's order, but the local copies (self sendrecv over the loopback
-//    route) are charged as messages, and Datatype::copy (free with simulate-computation:no) not;
-//  - the non-power-of-two fix-up sends of recursive-doubling allgather are not charged.
-// For large p a round's slowest message is looked for among `collective_samples` ranks spread
-// evenly over the ranks the round involves (first and last included), not all p: a lower bound
-// on the true maximum, exact where the network is uniform (a flat cluster, a torus ring's
-// neighbours). Ring-like algorithms with p - 1 rounds (only chosen for large messages) are
-// charged (rounds) x (the slowest sampled message of one round with the largest block): an upper
-// bound on per-round variation. Costs depend only on (operation, bytes) except allgatherv's; they
-// are cached.
+// bcast/bcast-binomial-tree.cpp). Each algorithm is a sequence of rounds, each a set of
+// concurrent messages (a rank's sub-steps in sequence are rounds of their own, SimGrid's
+// order); the collective costs the sum of its rounds' times. A round of at most
+// `collective_exact_messages` messages is timed by a NetSim of its own (all its messages start
+// together; their contention on shared links is modelled); a larger one costs its slowest
+// message alone on its route, route latency + (bytes + 16-byte envelope) / the route's slowest
+// link (and CM02's TCP-gamma bound), looked for among `collective_samples` of its messages
+// spread evenly (first and last included): no contention, a lower bound. What this ignores:
+//  - skew: ranks enter at different times and SMPI lets early ones start their rounds (and
+//    rounds overlap where a rank is done with one before others are); here the collective
+//    starts when the last rank arrives and every round waits for its slowest message;
+//  - the point-to-point flows in flight at the same time (a collective does not slow them, nor
+//    they it);
+//  - above collective_exact_messages per round: contention (see above);
+//  - self sendrecvs are free, as in SMPI (Request::sendrecv copies memory when both ends are the
+//    caller, and simulate-computation:no charges no copy), as is Datatype::copy.
+// Ring-like algorithms (p - 1 rounds; the ompi rules choose them for large blocks) time one
+// round and multiply, with the largest block when the blocks differ and p > collective_samples
+// (an upper bound); neighbour exchange times its two alternating patterns once each. Costs are
+// cached per (operation, bytes) (allgatherv's depend on the counts and are recomputed).
 
 double ModelWorld::message_cost(int src, int dst, double bytes) {
   const std::uint64_t key = static_cast<std::uint64_t>(src) * static_cast<std::uint64_t>(p_) + static_cast<std::uint64_t>(dst);
@@ -545,69 +545,89 @@ double ModelWorld::message_cost(int src, int dst, double bytes) {
   return h.latency + (h.bandwidth > 0 ? (bytes + opt_.net.envelope_bytes) / h.bandwidth : 0.0);
 }
 
-namespace {
-/// max over i in [0, count) of f(i), or over `samples` i spread evenly (first and last included).
-template <class F>
-double max_over(long long count, int samples, F&& f) {
-  double best = 0;
-  if (count <= 0) return 0;
-  if (count <= samples) {
-    for (long long i = 0; i < count; ++i) best = std::max(best, f(i));
-    return best;
+double ModelWorld::round_time(const std::vector<NetMessage>& round) {
+  if (round.empty()) return 0;
+  double t = 0;
+  if (round.size() <= opt_.collective_exact_messages) {
+    for (const double a : arrival_times(topo_, round, opt_.net)) t = std::max(t, a);
+    return t;
   }
-  long long last = -1;
-  for (int s = 0; s < samples; ++s) {
-    const long long i = static_cast<long long>((static_cast<double>(s) * static_cast<double>(count - 1)) / (samples - 1));
+  const std::size_t n = round.size(), samples = static_cast<std::size_t>(opt_.collective_samples);
+  std::size_t last = n;
+  for (std::size_t s = 0; s < samples; ++s) {
+    const auto i = static_cast<std::size_t>(static_cast<double>(s) * static_cast<double>(n - 1) / static_cast<double>(samples - 1));
     if (i == last) continue;
     last = i;
-    best = std::max(best, f(i));
+    t = std::max(t, message_cost(round[i].src, round[i].dst, round[i].bytes));
   }
-  return best;
+  return t;
 }
+
+namespace {
 int floor_pow2(int p) {
   int k = 1;
   while (k <= p / 2) k <<= 1;
   return k;
 }
+using Round = std::vector<NetMessage>;
+void add(Round& round, int src, int dst, double bytes) { round.push_back({src, dst, bytes, 0, 0}); }
 }  // namespace
 
 double ModelWorld::cost_bcast(double bytes, int root) {
-  // bcast__binomial_tree: round mask: relative ranks [0, mask) send to + mask.
-  const int S = opt_.collective_samples;
+  // bcast__binomial_tree (MPICH's): levels mask = the largest power of two below p down to 1;
+  // at each, the relative ranks that are multiples of 2 mask (they have the data) send to + mask.
   double t = 0;
-  for (int mask = 1; mask < p_; mask <<= 1) {
-    const long long senders = std::min(mask, p_ - mask);
-    t += max_over(senders, S, [&](long long i) {
-      const int rel = static_cast<int>(i);
-      return message_cost((rel + root) % p_, (rel + mask + root) % p_, bytes);
-    });
+  int top = 1;
+  while (top < p_) top <<= 1;
+  for (int mask = top >> 1; mask >= 1; mask >>= 1) {
+    Round r;
+    for (int rel = 0; rel + mask < p_; rel += 2 * mask) add(r, (rel + root) % p_, (rel + mask + root) % p_, bytes);
+    t += round_time(r);
   }
   return t;
 }
 
 double ModelWorld::cost_allreduce(double b) {
-  // allreduce__rdb: a self copy; non-power-of-two: the even ranks below 2 rem hand their data to
-  // the next; recursive doubling among pof2 ranks (the higher rank of a pair copies the result
-  // back to itself, a self sendrecv); the odd ranks below 2 rem hand the result back.
-  const int S = opt_.collective_samples;
+  // allreduce__rdb: non-power-of-two: the even ranks below 2 rem hand their data to the next;
+  // recursive doubling among pof2 ranks; the odd ranks below 2 rem hand the result back.
   const int pof2 = floor_pow2(p_), rem = p_ - pof2;
   const auto real = [&](int nr) { return nr < rem ? 2 * nr + 1 : nr + rem; };
-  double t = max_over(p_, S, [&](long long r) { return message_cost(static_cast<int>(r), static_cast<int>(r), b); });
-  if (rem > 0)
-    t += max_over(rem, S, [&](long long i) { return message_cost(static_cast<int>(2 * i), static_cast<int>(2 * i + 1), b); });
-  for (int mask = 1; mask < pof2; mask <<= 1) {
-    t += max_over(pof2, S, [&](long long nr) {
-      const int rank = real(static_cast<int>(nr)), dst = real(static_cast<int>(nr) ^ mask);
-      return message_cost(rank, dst, b) + (dst > rank ? message_cost(rank, rank, b) : 0.0);
-    });
+  double t = 0;
+  Round r;
+  if (rem > 0) {
+    for (int i = 0; i < rem; ++i) add(r, 2 * i, 2 * i + 1, b);
+    t += round_time(r);
   }
-  if (rem > 0)
-    t += max_over(rem, S, [&](long long i) { return message_cost(static_cast<int>(2 * i + 1), static_cast<int>(2 * i), b); });
+  for (int mask = 1; mask < pof2; mask <<= 1) {
+    r.clear();
+    for (int nr = 0; nr < pof2; ++nr) add(r, real(nr), real(nr ^ mask), b);
+    t += round_time(r);
+  }
+  if (rem > 0) {
+    r.clear();
+    for (int i = 0; i < rem; ++i) add(r, 2 * i + 1, 2 * i, b);
+    t += round_time(r);
+  }
   return t;
 }
 
+namespace {
+/// Open MPI's neighbour exchange (even p): pattern A pairs (0,1), (2,3), ...; pattern B pairs
+/// (1,2), (3,4), ..., (p-1,0). Round 0 is A with one block each; rounds 1 .. p/2 - 1 alternate B, A
+/// with two blocks (`bytes2(r)`: what rank r forwards).
+template <class F1, class F2>
+Round neighbour_round(int p, bool pattern_a, F1&& bytes1, F2&& bytes2, bool first) {
+  Round r;
+  for (int i = 0; i < p; ++i) {
+    const bool even = i % 2 == 0;
+    const int nb = pattern_a ? (even ? i + 1 : i - 1) : (even ? (i - 1 + p) % p : (i + 1) % p);
+    add(r, i, nb, first ? bytes1(i) : bytes2(i));
+  }
+  return r;
+}
+}  // namespace
+
 double ModelWorld::cost_allgather(double block) {
-  const int S = opt_.collective_samples;
   const int p = p_;
   const double total = block;  // SimGrid 3.32's allgather__ompi decides on dsize x scount (one rank's block)
   enum { bruck = 2, rdb = 3, ring = 4, neighbor = 5, pair = 6 };
@@ -622,56 +642,71 @@ double ModelWorld::cost_allgather(double block) {
   else if (p < 2048) alg = total < 4 ? rdb : total < 8 ? bruck : total < 16 ? rdb : total < 32 ? bruck : total < 256 ? rdb : total < 512 ? bruck : total < 4096 ? rdb : neighbor;
   else if (p < 4096) alg = total < 32 ? bruck : total < 128 ? rdb : total < 512 ? bruck : total < 4096 ? rdb : neighbor;
   else alg = total < 2 ? rdb : total < 8 ? bruck : total < 16 ? rdb : total < 512 ? bruck : total < 4096 ? rdb : neighbor;
-  if (p == 1) return message_cost(0, 0, block);
-  const auto self = [&](double bytes) {
-    return max_over(p, S, [&](long long r) { return message_cost(static_cast<int>(r), static_cast<int>(r), bytes); });
-  };
-  const auto ring_cost = [&](double rounds, double bytes) {
-    return rounds * max_over(p, S, [&](long long r) { return message_cost(static_cast<int>(r), static_cast<int>((r + 1) % p), bytes); });
-  };
+  if (p == 1) return 0;  // (self sendrecvs are memory copies in SMPI: free)
   if (alg == neighbor && p % 2) alg = ring;  // Open MPI's neighbour exchange needs an even p
+  Round r;
   switch (alg) {
     case pair:
-      return self(block) + std::max(message_cost(0, 1, block), message_cost(1, 0, block));
+      add(r, 0, 1, block);
+      add(r, 1, 0, block);
+      return round_time(r);
     case rdb: {
-      double t = self(block);
-      for (int mask = 1; mask < p; mask <<= 1)
-        t += max_over(p, S, [&](long long r) {
-          const int dst = static_cast<int>(r) ^ mask;
-          return dst < p ? message_cost(static_cast<int>(r), dst, mask * block) : 0.0;
-        });
+      // Round (mask): rank r exchanges its subtree's blocks with r ^ mask (if it exists). In the
+      // last group of 2 mask ranks, if incomplete, the lower half then passes the upper half's
+      // npc = p - group - mask blocks down a binomial tree (levels mask / 2 .. 1, in sequence).
+      double t = 0;
+      for (int mask = 1, i = 0; mask < p; mask <<= 1, ++i) {
+        r.clear();
+        for (int rr = 0; rr < p; ++rr) {
+          const int dst = rr ^ mask, root = (rr >> i) << i;
+          if (dst < p) add(r, rr, dst, std::min(mask, p - root) * block);
+        }
+        t += round_time(r);
+        const int group = ((p - 1) / (2 * mask)) * (2 * mask);
+        const int npc = p - group - mask;
+        if (group + 2 * mask <= p || npc <= 0) continue;  // complete, or nothing to pass on
+        int k = i;  // SimGrid's k: log2(mask), one less per level
+        for (int tmp = mask >> 1; tmp; tmp >>= 1, --k) {
+          r.clear();
+          for (int rr = group; rr < group + mask; ++rr) {
+            const int dst = rr ^ tmp, tree = (rr >> k) << k;
+            if (dst > rr && rr < tree + npc && dst >= tree + npc) add(r, rr, dst, npc * block);
+          }
+          t += round_time(r);
+        }
+      }
       return t;
     }
     case bruck: {
       double t = 0;
       int pof2 = 1;
-      for (; pof2 <= p / 2; pof2 *= 2)
-        t += max_over(p, S, [&](long long r) { return message_cost(static_cast<int>(r), static_cast<int>((r - pof2 + p) % p), pof2 * block); });
-      if (p - pof2 > 0)
-        t += max_over(p, S, [&](long long r) { return message_cost(static_cast<int>(r), static_cast<int>((r - pof2 + p) % p), (p - pof2) * block); });
-      t += max_over(p, S, [&](long long r) {
-        const int rr = static_cast<int>(r);
-        return message_cost(rr, rr, (p - rr) * block) + (rr ? message_cost(rr, rr, rr * block) : 0.0);
-      });
-      return t;
+      for (; pof2 <= p / 2; pof2 *= 2) {
+        r.clear();
+        for (int rr = 0; rr < p; ++rr) add(r, rr, (rr - pof2 + p) % p, pof2 * block);
+        t += round_time(r);
+      }
+      if (p - pof2 > 0) {
+        r.clear();
+        for (int rr = 0; rr < p; ++rr) add(r, rr, (rr - pof2 + p) % p, (p - pof2) * block);
+        t += round_time(r);
+      }
+      return t;  // the final rotation is two self sendrecvs: memory copies
     }
-    case ring: return self(block) + ring_cost(p - 1, block);
-    default: {  // neighbour exchange: one block with the first neighbour, then p/2 - 1 rounds of two
-      double t = max_over(p, S, [&](long long r) {
-        const int rr = static_cast<int>(r);
-        return message_cost(rr, rr % 2 ? rr - 1 : rr + 1, block);
-      });
-      t += (p / 2 - 1) * max_over(p, S, [&](long long r) {
-        const int rr = static_cast<int>(r);
-        return std::max(message_cost(rr, (rr + 1) % p, 2 * block), message_cost(rr, (rr - 1 + p) % p, 2 * block));
-      });
-      return t;
+    case ring:
+      for (int rr = 0; rr < p; ++rr) add(r, rr, (rr + 1) % p, block);
+      return (p - 1) * round_time(r);
+    default: {  // neighbour exchange
+      const auto one = [&](int) { return block; };
+      const auto two = [&](int) { return 2 * block; };
+      const int later = p / 2 - 1, b_rounds = (later + 1) / 2, a_rounds = later / 2;
+      return round_time(neighbour_round(p, true, one, two, true)) +
+             b_rounds * round_time(neighbour_round(p, false, one, two, false)) +
+             a_rounds * round_time(neighbour_round(p, true, one, two, false));
     }
   }
 }
 
 double ModelWorld::cost_allgatherv(const std::vector<double>& block) {
-  const int S = opt_.collective_samples;
   const int p = p_;
   double total = 0, biggest = 0;
   std::vector<double> prefix(static_cast<std::size_t>(p) + 1, 0.0);
@@ -693,100 +728,111 @@ double ModelWorld::cost_allgatherv(const std::vector<double>& block) {
   else if (p < 512) alg = per < 1024 ? bruck : ring;
   else if (p < 1024) alg = per < 512 ? bruck : per < 1024 ? gb : per < 4096 ? bruck : per < 1048576 ? neighbor : ring;
   else alg = per < 4096 ? bruck : neighbor;
-  if (p == 1) return message_cost(0, 0, block[0]);
-  if (alg == neighbor && p % 2) alg = ring;
+  if (p == 1) return 0;
+  if (alg == neighbor && p % 2) alg = ring;  // Open MPI switches to the ring for odd p
+  const auto b = [&](int r) { return block[static_cast<std::size_t>(r)]; };
   const auto range = [&](int first, int count) {  // bytes of blocks first .. first + count - 1 (mod p)
     const int end = first + count;
     if (end <= p) return prefix[static_cast<std::size_t>(end)] - prefix[static_cast<std::size_t>(first)];
     return total - prefix[static_cast<std::size_t>(first)] + prefix[static_cast<std::size_t>(end - p)];
   };
+  Round r;
   switch (alg) {
     case gb: {  // gatherv to rank 0 (linear: all at once), then a binomial bcast of everything
-      const double t = max_over(p - 1, S, [&](long long i) {
-        const int r = static_cast<int>(i) + 1;
-        return message_cost(r, 0, block[static_cast<std::size_t>(r)]);
-      });
-      return t + cost_bcast(total, 0);
+      for (int rr = 1; rr < p; ++rr) add(r, rr, 0, b(rr));
+      return round_time(r) + cost_bcast(total, 0);
     }
     case bruck: {  // distance d = 1, 2, 4, ...: rank r sends the blocks it holds, r .. r + d - 1, to r - d
       double t = 0;
       for (int d = 1; d < p; d <<= 1) {
         const int cnt = std::min(d, p - d);
-        t += max_over(p, S, [&](long long r) {
-          const int rr = static_cast<int>(r);
-          return message_cost(rr, (rr - d + p) % p, range(rr, cnt));
-        });
+        r.clear();
+        for (int rr = 0; rr < p; ++rr) add(r, rr, (rr - d + p) % p, range(rr, cnt));
+        t += round_time(r);
       }
       return t;
     }
-    case pair:  // a self copy, then one exchange
-      return std::max(message_cost(0, 0, block[0]), message_cost(1, 1, block[1])) +
-             std::max(message_cost(0, 1, block[0]), message_cost(1, 0, block[1]));
-    case ring: {  // mpich ring (local copy free): p - 1 rounds; round j: rank r forwards block r - j to r + 1
-      if (p <= S) {
+    case pair:
+      add(r, 0, 1, b(0));
+      add(r, 1, 0, b(1));
+      return round_time(r);
+    case ring: {  // p - 1 rounds; round j: rank r forwards block r - j to r + 1 (local copy free)
+      if (p <= opt_.collective_samples) {
         double t = 0;
-        for (int j = 0; j < p - 1; ++j)
-          t += max_over(p, S, [&](long long r) {
-            const int rr = static_cast<int>(r);
-            return message_cost(rr, (rr + 1) % p, block[static_cast<std::size_t>((rr - j + p) % p)]);
-          });
+        for (int j = 0; j < p - 1; ++j) {
+          r.clear();
+          for (int rr = 0; rr < p; ++rr) add(r, rr, (rr + 1) % p, b((rr - j + p) % p));
+          t += round_time(r);
+        }
         return t;
       }
-      return (p - 1) * max_over(p, S, [&](long long r) { return message_cost(static_cast<int>(r), static_cast<int>((r + 1) % p), biggest); });
+      for (int rr = 0; rr < p; ++rr) add(r, rr, (rr + 1) % p, biggest);
+      return (p - 1) * round_time(r);
     }
-    default: {  // neighbour exchange: own block with the first neighbour, then p/2 - 1 rounds of two blocks
-      double t = max_over(p, S, [&](long long r) {
-        const int rr = static_cast<int>(r);
-        return message_cost(rr, rr % 2 ? rr - 1 : rr + 1, block[static_cast<std::size_t>(rr)]);
-      });
-      t += (p / 2 - 1) * max_over(p, S, [&](long long r) {
-        const int rr = static_cast<int>(r);
-        return std::max(message_cost(rr, (rr + 1) % p, 2 * biggest), message_cost(rr, (rr - 1 + p) % p, 2 * biggest));
-      });
-      return t;
+    default: {  // neighbour exchange: own block first, then two blocks (the largest pair: an upper bound)
+      const int later = p / 2 - 1, b_rounds = (later + 1) / 2, a_rounds = later / 2;
+      const auto two = [&](int) { return 2 * biggest; };
+      return round_time(neighbour_round(p, true, b, two, true)) +
+             b_rounds * round_time(neighbour_round(p, false, b, two, false)) +
+             a_rounds * round_time(neighbour_round(p, true, b, two, false));
     }
   }
 }
 
 double ModelWorld::cost_barrier() {
-  const int S = opt_.collective_samples;
   const int p = p_;
   if (p == 1) return 0;
+  Round r;
   const auto rdb = [&]() {  // recursive doubling of empty messages among the first pof2 ranks;
     // the ranks beyond pof2 pair with rank - pof2 before and after (Open MPI's extra steps)
     const int pof2 = floor_pow2(p), rem = p - pof2;
     double t = 0;
-    if (rem > 0) t += max_over(rem, S, [&](long long i) { return message_cost(static_cast<int>(pof2 + i), static_cast<int>(i), 0); });
-    for (int mask = 1; mask < pof2; mask <<= 1)
-      t += max_over(pof2, S, [&](long long r) { return message_cost(static_cast<int>(r), static_cast<int>(r) ^ mask, 0); });
-    if (rem > 0) t += max_over(rem, S, [&](long long i) { return message_cost(static_cast<int>(i), static_cast<int>(pof2 + i), 0); });
-    return t;
+    r.clear();
+    for (int i = 0; i < rem; ++i) add(r, pof2 + i, i, 0);
+    t += round_time(r);
+    for (int mask = 1; mask < pof2; mask <<= 1) {
+      r.clear();
+      for (int i = 0; i < pof2; ++i) add(r, i, i ^ mask, 0);
+      t += round_time(r);
+    }
+    r.clear();
+    for (int i = 0; i < rem; ++i) add(r, i, pof2 + i, 0);
+    return t + round_time(r);
   };
   const auto bruck = [&]() {
     double t = 0;
-    for (int d = 1; d < p; d <<= 1)
-      t += max_over(p, S, [&](long long r) { return message_cost(static_cast<int>(r), static_cast<int>((r + d) % p), 0); });
-    return t;
-  };
-  const auto tree = [&]() {
-    int depth = 1;
-    while (depth < p) depth <<= 1;
-    double t = 0;
-    for (int jump = 1; jump < depth; jump <<= 1) {  // up: r + jump sends to r, r a multiple of 2 jump
-      const long long pairs = (p - jump + 2LL * jump - 1) / (2LL * jump);
-      const double c = max_over(pairs, S, [&](long long i) {
-        const int r = static_cast<int>(i * 2 * jump);
-        return message_cost(r + jump, r, 0);
-      });
-      t += 2 * c;  // the same pairs again on the way down, reversed
+    for (int d = 1; d < p; d <<= 1) {
+      r.clear();
+      for (int i = 0; i < p; ++i) add(r, i, (i + d) % p, 0);
+      t += round_time(r);
     }
     return t;
   };
-  if (p == 2) return std::max(message_cost(0, 1, 0), message_cost(1, 0, 0));
+  const auto tree = [&]() {  // up: r + jump sends to r (r a multiple of 2 jump); down: the reverse
+    int depth = 1;
+    while (depth < p) depth <<= 1;
+    double t = 0;
+    for (int jump = 1; jump < depth; jump <<= 1) {
+      r.clear();
+      for (int i = 0; i + jump < p; i += 2 * jump) add(r, i + jump, i, 0);
+      t += round_time(r);
+      for (auto& m : r) std::swap(m.src, m.dst);
+      t += round_time(r);
+    }
+    return t;
+  };
+  if (p == 2) {
+    add(r, 0, 1, 0);
+    add(r, 1, 0, 0);
+    return round_time(r);
+  }
   if (p < 4) return rdb();
-  if (p < 8)  // linear: everyone to rank 0, then rank 0 to everyone
-    return max_over(p - 1, S, [&](long long i) { return message_cost(static_cast<int>(i) + 1, 0, 0); }) +
-           max_over(p - 1, S, [&](long long i) { return message_cost(0, static_cast<int>(i) + 1, 0); });
+  if (p < 8) {  // linear: everyone to rank 0, then rank 0 to everyone
+    for (int i = 1; i < p; ++i) add(r, i, 0, 0);
+    double t = round_time(r);
+    for (auto& m : r) std::swap(m.src, m.dst);
+    return t + round_time(r);
+  }
   if (p < 64) return rdb();
   if (p < 256) return bruck();
   if (p < 512) return tree();

@@ -398,16 +398,43 @@ TEST(ModelEngine, CollectivesComputeTheRightResultsAndTakeAtLeastLogPLatencies) 
   }
 }
 
+TEST(ModelEngine, AllreduceRoundsAreTimedByTheNetworkModel) {
+  // Recursive doubling on 4 ranks: two rounds of pairwise exchanges (0-1, 2-3, then 0-2, 1-3),
+  // each timed as concurrent flows (8 bytes each).
+  Machine m("lens", 64);
+  rm::ModelWorld w(m.topo, 4, exact());
+  const auto round = [&](std::vector<std::pair<int, int>> pairs) {
+    std::vector<rm::NetMessage> msgs;
+    for (const auto& [a, b] : pairs) {
+      msgs.push_back({a, b, 8, 0, 0});
+      msgs.push_back({b, a, 8, 0, 0});
+    }
+    double t = 0;
+    for (const double x : rm::arrival_times(m.topo, msgs, exact_net())) t = std::max(t, x);
+    return t;
+  };
+  EXPECT_DOUBLE_EQ(w.collective_cost(Transport::Op::allreduce_max, 8), round({{0, 1}, {2, 3}}) + round({{0, 2}, {1, 3}}));
+  rm::ModelWorld two(m.topo, 2, exact());
+  EXPECT_DOUBLE_EQ(two.collective_cost(Transport::Op::allreduce_sum, 8), round({{0, 1}}));
+}
+
 TEST(ModelEngine, CollectivesAtScaleSampleRounds) {
   // 1,024 ranks (intrepid's 256 nodes; no message in the network): the round costs come from
   // a sample of 256 ranks per round, not from every pair.
   Machine m("intrepid", 1024);
-  rm::ModelWorld w(m.topo, 1024);
+  rm::EngineOptions sampled;
+  sampled.collective_exact_messages = 64;  // rounds of 1,024 messages: sampled, no contention
+  rm::ModelWorld w(m.topo, 1024, sampled);
   auto tasks = spawn(w, one_allreduce);
   w.run(tasks);
   const double c = w.collective_cost(Transport::Op::allreduce_max, 8);
   EXPECT_DOUBLE_EQ(w.transport(1023).now(), c);
   EXPECT_GE(c, 10 * m.topo.route(0, 1).latency);
+  // Without contention and over a sample: no more than the rounds timed by the network model.
+  rm::ModelWorld full(m.topo, 1024);
+  const double exact_cost = full.collective_cost(Transport::Op::allreduce_max, 8);
+  EXPECT_LE(c, exact_cost * (1 + 1e-12));
+  EXPECT_GT(c, 0.5 * exact_cost);
   EXPECT_EQ(w.stats().resumes, 2u * 1024);
   EXPECT_EQ(w.stats().collectives, 1u);
 }

@@ -40,8 +40,11 @@ namespace radixk::models {
 
 struct EngineOptions {
   NetModelOptions net;  ///< the network model's options (resolve fraction, precision, ...)
-  /// Collective cost: a round's time is the slowest of its messages over all ranks when
-  /// p <= this, else over this many ranks spread evenly (plus the first and last ones).
+  /// Collective cost (engine.cpp): a round of at most this many messages is timed by a NetSim of
+  /// its own (contention among them modelled); a larger one by its slowest message alone.
+  std::size_t collective_exact_messages = 4096;
+  /// ... looked for among this many of its messages spread evenly (first and last included).
+  /// Also: allgatherv's ring times every round when p <= this, else p - 1 of the largest block.
   int collective_samples = 256;
 };
 
@@ -221,6 +224,7 @@ class ModelWorld {
   std::string describe_wait(const ModelTransport& t);
   // collective cost model (engine.cpp)
   double message_cost(int src, int dst, double bytes);
+  double round_time(const std::vector<NetMessage>& round);
   double cost_allreduce(double bytes);
   double cost_allgather(double block);
   double cost_allgatherv(const std::vector<double>& block);
