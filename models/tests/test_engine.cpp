@@ -51,6 +51,9 @@ std::vector<double> clocks(rm::ModelWorld& w) {
 
 constexpr std::size_t kPing = 300000;
 
+// An awaiter moved through a helper before it is awaited (its blocking request moves with it).
+Transport::Awaiter pass(Transport::Awaiter a) { return a; }
+
 Task<void> ping_pong(Transport& t) {
   std::vector<unsigned char> buf(kPing);
   if (t.rank() == 0) {
@@ -61,7 +64,7 @@ Task<void> ping_pong(Transport& t) {
     for (std::size_t i = 0; i < back.size(); ++i)
       if (back[i] != static_cast<unsigned char>(i * 7 + 1)) throw radixk::Error("ping-pong: wrong byte back");
   } else if (t.rank() == 1) {
-    co_await t.recv(buf.data(), buf.size(), 0, 5);
+    co_await pass(t.recv(buf.data(), buf.size(), 0, 5));
     for (auto& b : buf) b = static_cast<unsigned char>(b + 1);
     co_await t.send(buf.data(), buf.size(), 0, 6);
   }

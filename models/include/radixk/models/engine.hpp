@@ -109,6 +109,11 @@ class ModelTransport {
    public:
     Awaiter(const Awaiter&) = delete;
     Awaiter& operator=(const Awaiter&) = delete;
+    /// Movable before it is awaited (e.g. returned through a helper), never while suspended.
+    Awaiter(Awaiter&& o) noexcept
+        : t_(o.t_), op_(o.op_), n_(o.n_), reqs_(o.reqs_ == &o.own_ ? &own_ : o.reqs_), idx_(o.idx_), st_(o.st_),
+          own_(o.own_), in_(o.in_), out_(o.out_), counts_(o.counts_), displs_(o.displs_) {}
+    Awaiter& operator=(Awaiter&&) = delete;
     bool await_ready();
     void await_suspend(std::coroutine_handle<> h);
     void await_resume();
@@ -131,7 +136,7 @@ class ModelTransport {
     Awaiter(ModelTransport* t, Op op, const Args& a)
         : t_(t), op_(op), n_(a.n), reqs_(a.reqs), idx_(a.idx), st_(a.st), in_(a.in), out_(a.out),
           counts_(a.counts), displs_(a.displs) {}
-    // A blocking send / receive: posts into own_ (the awaiter is returned as a prvalue, never moved).
+    // A blocking send / receive: posts into own_ (a move re-points reqs_ at the new own_).
     Awaiter(ModelTransport* t, SendTag, const void* buf, std::size_t n, int dst, int tag);
     Awaiter(ModelTransport* t, RecvTag, void* buf, std::size_t cap, int src, int tag);
     bool satisfied() const;  // the wait could return now
