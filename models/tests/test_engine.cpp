@@ -6,10 +6,12 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <tuple>
 #include <cstring>
 #include <numeric>
 #include <string>
 
+#include "../tools/exchange_pattern.hpp"
 #include "radixk/types.hpp"
 
 namespace rm = radixk::models;
@@ -194,6 +196,106 @@ TEST(ModelEngine, WaitAnyReturnsArrivalsInTimeOrderAtTheModelsTimes) {
   EXPECT_EQ(checked, msgs.size());
   EXPECT_EQ(w.stats().flows, msgs.size());
   EXPECT_EQ(w.stats().collectives, 0u);
+}
+
+namespace {
+namespace nc = radixk::netcheck;
+struct Pattern {
+  int k;
+  long bytes;
+  std::vector<std::vector<double>> ends;  // [rank][round]
+};
+
+// The k-way exchange pattern of the network model's validation against SMPI (exchange_pattern.hpp)
+// as a coroutine program: per round, receive from and send to every other member of the group.
+Task<void> exchange(Transport& t, Pattern& pat) {
+  const auto plan = nc::rounds_of(t.rank(), t.size(), pat.k, pat.bytes);
+  std::vector<char> out, in;
+  std::vector<Transport::Request> reqs;
+  for (std::size_t i = 0; i < plan.size(); ++i) {
+    const auto& rd = plan[i];
+    const int round = static_cast<int>(i);
+    out.assign(static_cast<std::size_t>(2 * rd.piece + 1), 1);
+    in.assign(static_cast<std::size_t>(rd.kk) * out.size(), 0);
+    reqs.assign(static_cast<std::size_t>(2 * (rd.kk - 1)), Transport::null_request());
+    std::size_t n = 0;
+    for (int j = 1; j < rd.kk; ++j) {
+      const int q = rd.peer((rd.pos + j) % rd.kk);
+      t.irecv(in.data() + static_cast<std::size_t>(j) * out.size(), out.size(), q, round, &reqs[n++], Bytes::modeled);
+      t.isend(out.data(), static_cast<std::size_t>(nc::message_bytes(rd.piece, true, round, t.rank(), q)), q, round,
+              &reqs[n++], Bytes::modeled);
+    }
+    co_await t.wait_all(static_cast<int>(n), reqs.data(), 0);
+    pat.ends[static_cast<std::size_t>(t.rank())].push_back(t.now());
+  }
+}
+
+// The same pattern driven on NetSim directly, as the validation tool's model does
+// (models/tools/netmodel_check.cpp): a rank starts a round when its previous one is done, a
+// message starts when both ends have started the round.
+std::vector<std::vector<double>> exchange_on_netsim(rm::NetTopology& topo, int p, int k, long bytes) {
+  rm::NetSim sim(topo, exact_net());
+  std::vector<std::vector<nc::RoundOf>> plan;
+  for (int r = 0; r < p; ++r) plan.push_back(nc::rounds_of(r, p, k, bytes));
+  const auto nrounds = plan[0].size();
+  std::vector<std::size_t> cur(static_cast<std::size_t>(p), 0);
+  std::vector<int> left(static_cast<std::size_t>(p), 0);
+  std::vector<char> started(static_cast<std::size_t>(p), 0);
+  std::vector<std::pair<int, int>> flows;
+  std::vector<std::vector<double>> ends(static_cast<std::size_t>(p));
+  const auto begin = [&](int r, double now) {
+    const auto ur = static_cast<std::size_t>(r);
+    started[ur] = 1;
+    const auto& rd = plan[ur][cur[ur]];
+    left[ur] += 2 * (rd.kk - 1);
+    for (int j = 1; j < rd.kk; ++j) {
+      const int q = rd.peer((rd.pos + j) % rd.kk);
+      if (cur[static_cast<std::size_t>(q)] != cur[ur] || !started[static_cast<std::size_t>(q)]) continue;
+      for (const auto& [a, b] : {std::pair{r, q}, std::pair{q, r}}) {
+        sim.post(a, b, static_cast<double>(nc::message_bytes(rd.piece, true, static_cast<int>(cur[ur]), a, b)), now);
+        flows.push_back({a, b});
+      }
+    }
+  };
+  for (int r = 0; r < p; ++r) begin(r, 0.0);
+  std::vector<rm::NetSim::Completion> done;
+  while (sim.step(done)) {
+    std::vector<int> finished;
+    for (const auto& c : done)
+      for (const int r : {flows[c.flow].first, flows[c.flow].second})
+        if (--left[static_cast<std::size_t>(r)] == 0) finished.push_back(r);
+    for (const int r : finished) {
+      const auto ur = static_cast<std::size_t>(r);
+      ends[ur].push_back(sim.now());
+      started[ur] = 0;
+      if (++cur[ur] < nrounds) begin(r, sim.now());
+    }
+  }
+  return ends;
+}
+}  // namespace
+
+TEST(ModelEngine, ExchangePatternMatchesTheValidatedNetSimDriver) {
+  // Ranks drift apart (unequal messages), so rounds overlap: the engine's interleaving of
+  // suspended ranks must give the round ends of the driver validated against SMPI.
+  for (const auto& [name, p, k, bytes] : {std::tuple{"lens", 32, 4, 1000000L}, std::tuple{"intrepid", 64, 8, 2000000L},
+                                          std::tuple{"jaguar", 48, 4, 500000L}}) {
+    Machine m(name, p);
+    rm::ModelWorld w(m.topo, p, exact());
+    Pattern pat{k, bytes, std::vector<std::vector<double>>(static_cast<std::size_t>(p))};
+    std::vector<Task<void>> tasks;
+    for (int r = 0; r < p; ++r) tasks.push_back(exchange(w.transport(r), pat));
+    w.run(tasks);
+    const auto want = exchange_on_netsim(m.topo, p, k, bytes);
+    double worst = 0;
+    for (int r = 0; r < p; ++r) {
+      const auto ur = static_cast<std::size_t>(r);
+      ASSERT_EQ(pat.ends[ur].size(), want[ur].size()) << name << " rank " << r;
+      for (std::size_t i = 0; i < want[ur].size(); ++i)
+        worst = std::max(worst, std::abs(pat.ends[ur][i] - want[ur][i]) / want[ur][i]);
+    }
+    EXPECT_LT(worst, 1e-9) << name << " p=" << p << " k=" << k;
+  }
 }
 
 TEST(ModelEngine, RunsAreDeterministic) {
