@@ -443,6 +443,8 @@ void ModelWorld::run(std::vector<Task<void>>& tasks) {
   if (tasks.size() != static_cast<std::size_t>(p_))
     throw Error("model engine: run needs one task per rank: " + std::to_string(tasks.size()) + " tasks for " +
                 std::to_string(p_) + " ranks");
+  if (ran_) throw Error("model engine: run was called twice on one world (make a new ModelWorld per run)");
+  ran_ = true;
   int finished = 0;
   const auto check = [&](int r) {
     auto& task = tasks[static_cast<std::size_t>(r)];

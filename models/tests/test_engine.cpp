@@ -345,6 +345,7 @@ TEST(ModelEngine, ModeledMessagesCopyNothingButTakeTheirSizesTime) {
   const double t = rm::arrival_times(m.topo, {{0, 1, 1 << 20, 0, 0}}, exact_net())[0];
   EXPECT_DOUBLE_EQ(w.transport(1).now(), t);
   EXPECT_DOUBLE_EQ(w.transport(0).now(), t);
+  EXPECT_THROW(w.run(tasks), radixk::Error);  // one run per world
 }
 
 namespace {

@@ -255,6 +255,7 @@ class ModelWorld {
   std::unordered_map<std::uint64_t, Hop> hops_;       // route figures of sampled pairs
   std::unordered_map<std::uint64_t, double> costs_;  // (op, bytes) -> collective cost
   EngineStats stats_;
+  bool ran_ = false;
 };
 
 }  // namespace radixk::models
