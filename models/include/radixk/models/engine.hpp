@@ -40,8 +40,11 @@ namespace radixk::models {
 
 struct EngineOptions {
   NetModelOptions net;  ///< the network model's options (resolve fraction, precision, ...)
-  /// Collective cost: a round's time is the slowest of its messages over all ranks when
-  /// p <= this, else over this many ranks spread evenly (plus the first and last ones).
+  /// Collective cost (engine.cpp): a round of at most this many messages is timed by a NetSim of
+  /// its own (contention among them modelled); a larger one by its slowest message alone.
+  std::size_t collective_exact_messages = 4096;
+  /// ... looked for among this many of its messages spread evenly (first and last included).
+  /// Also: allgatherv's ring times every round when p <= this, else p - 1 of the largest block.
   int collective_samples = 256;
 };
 
@@ -106,6 +109,11 @@ class ModelTransport {
    public:
     Awaiter(const Awaiter&) = delete;
     Awaiter& operator=(const Awaiter&) = delete;
+    /// Movable before it is awaited (e.g. returned through a helper), never while suspended.
+    Awaiter(Awaiter&& o) noexcept
+        : t_(o.t_), op_(o.op_), n_(o.n_), reqs_(o.reqs_ == &o.own_ ? &own_ : o.reqs_), idx_(o.idx_), st_(o.st_),
+          own_(o.own_), in_(o.in_), out_(o.out_), counts_(o.counts_), displs_(o.displs_) {}
+    Awaiter& operator=(Awaiter&&) = delete;
     bool await_ready();
     void await_suspend(std::coroutine_handle<> h);
     void await_resume();
@@ -128,7 +136,7 @@ class ModelTransport {
     Awaiter(ModelTransport* t, Op op, const Args& a)
         : t_(t), op_(op), n_(a.n), reqs_(a.reqs), idx_(a.idx), st_(a.st), in_(a.in), out_(a.out),
           counts_(a.counts), displs_(a.displs) {}
-    // A blocking send / receive: posts into own_ (the awaiter is returned as a prvalue, never moved).
+    // A blocking send / receive: posts into own_ (a move re-points reqs_ at the new own_).
     Awaiter(ModelTransport* t, SendTag, const void* buf, std::size_t n, int dst, int tag);
     Awaiter(ModelTransport* t, RecvTag, void* buf, std::size_t cap, int src, int tag);
     bool satisfied() const;  // the wait could return now
@@ -221,6 +229,7 @@ class ModelWorld {
   std::string describe_wait(const ModelTransport& t);
   // collective cost model (engine.cpp)
   double message_cost(int src, int dst, double bytes);
+  double round_time(const std::vector<NetMessage>& round);
   double cost_allreduce(double bytes);
   double cost_allgather(double block);
   double cost_allgatherv(const std::vector<double>& block);
@@ -246,6 +255,7 @@ class ModelWorld {
   std::unordered_map<std::uint64_t, Hop> hops_;       // route figures of sampled pairs
   std::unordered_map<std::uint64_t, double> costs_;  // (op, bytes) -> collective cost
   EngineStats stats_;
+  bool ran_ = false;
 };
 
 }  // namespace radixk::models
