@@ -40,6 +40,7 @@ std::size_t Allocation::node_of_rank(int rank) const {
 }
 
 int Allocation::max_ranks_on_node() const {
+  if (most_on_node > 0) return most_on_node;
   std::unordered_map<std::size_t, int> count;
   int most = 0;
   for (const std::size_t n : rank_nodes) most = std::max(most, ++count[n]);
@@ -55,7 +56,19 @@ std::vector<unsigned> Allocation::coords(std::size_t node) const {
   return c;
 }
 
+namespace {
+Allocation place(const Machine& m, int procs, const RunOptions& options);
+}
+
 Allocation allocate(const Machine& m, int procs, const RunOptions& options) {
+  Allocation a = place(m, procs, options);
+  a.most_on_node = 0;
+  a.most_on_node = a.max_ranks_on_node();  // counted once: routes ask for it per message
+  return a;
+}
+
+namespace {
+Allocation place(const Machine& m, int procs, const RunOptions& options) {
   Allocation a;
   if (procs < 1)
     throw MachineError("procs = " + std::to_string(procs) + ": the number of ranks must be at least 1");
@@ -158,6 +171,7 @@ Allocation allocate(const Machine& m, int procs, const RunOptions& options) {
                                                        : static_cast<std::size_t>(r / a.ranks_per_node)];
   return a;
 }
+}  // namespace
 
 std::size_t network_hops(const Allocation& a, std::size_t node_a, std::size_t node_b) {
   if (a.kind != TopologyKind::Torus) return 0;

@@ -206,6 +206,7 @@ struct Allocation {
   std::size_t node_of_rank(int rank) const;
   /// Ranks on the fullest node (what the cost model charges for memory sharing).
   int max_ranks_on_node() const;
+  int most_on_node = 0;  ///< max_ranks_on_node() as allocate() counted it (0: count on each call)
   std::vector<unsigned> coords(std::size_t node) const;  ///< torus coordinates of a node
 };
 
