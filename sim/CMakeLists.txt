@@ -38,11 +38,13 @@ endif()
 
 
 # radixk-sim — the launcher: machine -> platform, hostfile, SMPI options,
-# compute costs; limit checks; smpirun of libradixk-run-smpi.so.
+# compute costs; limit checks; smpirun of libradixk-run-smpi.so, or with
+# --engine model the model engine in this process (model_run.cpp; no SimGrid).
 if(RADIXK_BUILD_SMPI)
-  add_executable(radixk-sim radixk_sim.cpp)
-  target_link_libraries(radixk-sim PRIVATE radixk_platforms radixk_models radixk_ktable CLI11::CLI11 nlohmann_json::nlohmann_json)
-  target_compile_definitions(radixk-sim PRIVATE
+  add_executable(radixk-sim radixk_sim.cpp model_run.cpp)
+  target_link_libraries(radixk-sim PRIVATE radixk_platforms radixk_netmodel radixk_models radixk_imageio radixk_ktable radixk_core
+                                           CLI11::CLI11 nlohmann_json::nlohmann_json)
+  target_compile_definitions(radixk-sim PRIVATE RADIXK_VERSION="${PROJECT_VERSION}"
     RADIXK_RUN_SMPI_BUILD_PATH="$<TARGET_FILE:radixk-run-smpi>"
     RADIXK_RUN_SMPI_INSTALL_PATH="${CMAKE_INSTALL_FULL_LIBDIR}/libradixk-run-smpi.so")
   add_dependencies(radixk-sim radixk-run-smpi radixk_platform_loader)

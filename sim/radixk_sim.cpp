@@ -8,7 +8,9 @@
 // limits SMPI runs into at scale (memory maps, open files, memory) and says
 // how to fix them, runs smpirun with the scale options, and prints a summary
 // and writes the run's JSON. Options it does not know are passed to
-// radixk-run (see radixk-run --help).
+// radixk-run (see radixk-run --help). With --engine model the same options,
+// costs and results come from the model engine in this process instead of
+// smpirun (model_run.hpp): no SimGrid, seconds where SMPI takes minutes.
 #include <sys/resource.h>
 #include <sys/wait.h>
 #include <fcntl.h>
@@ -33,6 +35,7 @@
 #include "radixk/models/cost_model_machine.hpp"
 #include "radixk/platforms/machine.hpp"
 #include "radixk/types.hpp"
+#include "model_run.hpp"
 #include "output_check.hpp"
 #include "sim_limits.hpp"
 
@@ -217,8 +220,8 @@ std::string validate_run_options(const radixk::platforms::RunFiles& files, const
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"radixk-sim: run radixk-run under SimGrid SMPI on a modelled machine"};
-  std::string machine_name, run_dir, calibration, json_out, format = "rgba32f", payload = "real";
+  CLI::App app{"radixk-sim: run radixk-run under SimGrid SMPI (or the model engine) on a modelled machine"};
+  std::string machine_name, run_dir, calibration, json_out, format = "rgba32f", payload = "real", engine = "smpi";
   int procs = 0, ranks_per_node = 0;
   std::uint64_t placement_seed = 0;
   bool trace = false, dry_run = false, no_costs = false, no_limit_check = false, verbose = false;
@@ -231,7 +234,13 @@ int main(int argc, char** argv) {
                  "also copy the run's results here: NAME.json one JSON document (repetitions and medians), "
                  "NAME.jsonl one JSON object per repetition and line");
   app.add_option("--format", format, "pixel format (passed on; selects the cost figures)");
-  app.add_option("--payload", payload, "real (pixels composited, checkable) or modeled (indices only, for scale)");
+  app.add_option("--payload", payload,
+                 "real (pixels composited, checkable) or modeled (indices only, for scale); default real, with "
+                 "--engine model modeled (the only one it has)");
+  app.add_option("--engine", engine,
+                 "smpi (default): radixk-run under SimGrid SMPI, the reference; model: the round engine for all "
+                 "ranks in this process on the network model (models/netmodel.hpp), seconds instead of minutes, "
+                 "modeled payload only");
   app.add_option("--ranks-per-node", ranks_per_node, "override the machine's ranks per node")
       ->check(radixk::sim::count_validator());
   app.add_option("--placement", placement,
@@ -251,6 +260,21 @@ int main(int argc, char** argv) {
   app.allow_extras();
   CLI11_PARSE(app, argc, argv);
   try {
+    if (engine != "smpi" && engine != "model")
+      throw radixk::Error("--engine '" + engine + "': use smpi (SimGrid SMPI, the default) or model (the model engine)");
+    const bool model = engine == "model";
+    if (model) {
+      // What only SMPI does, refused before anything is written.
+      if (app.count("--payload") > 0 && payload != "modeled")
+        throw radixk::Error("--payload " + payload + ": the model engine composites indices only (--payload "
+                            "modeled); use --engine smpi for real pixels");
+      payload = "modeled";
+      if (trace)
+        throw radixk::Error("--trace writes SimGrid's Paje trace, which the model engine does not make; use "
+                            "--engine smpi");
+      if (!extra_cfg.empty())
+        throw radixk::Error("--cfg sets SimGrid options, which the model engine does not read; use --engine smpi");
+    }
     if (procs < 1) throw radixk::Error("--procs " + std::to_string(procs) + " must be at least 1");
     const radixk::platforms::Machine m = radixk::platforms::load_machine(machine_name);
     radixk::platforms::RunOptions ro;
@@ -340,29 +364,43 @@ int main(int argc, char** argv) {
                                          "--cfg=tracing/filename:" + run_dir + "/trace.paje"});
       args.insert(args.end(), {"--phase-log", run_dir + "/phases.csv"});
     }
+    const radixk::sim::ModelRun model_run{&m, &files.allocation, !no_limit_check};
+    if (model) {
+      // radixk-run's options as the model engine reads them, its refusals and its memory
+      // estimate, before any work.
+      try {
+        radixk::sim::validate_model_run(model_run, args);
+      } catch (const radixk::Error& e) {
+        std::fprintf(stderr, "radixk-sim: --engine model refused its options (nothing was simulated):\n  %s\n",
+                     e.what());
+        return 2;
+      }
+    }
     // Limits first: explain before SimGrid aborts.
     const radixk::sim::LimitReport lim = radixk::sim::check_limits(procs, payload == "modeled");
-    if (!no_limit_check && !lim.ok) {
+    if (!model && !no_limit_check && !lim.ok) {
       std::fprintf(stderr, "radixk-sim: this run would exceed a limit of this machine:%s\n(--no-limit-check to try anyway)\n",
                    lim.message.c_str());
       return 2;
     }
     // radixk-run's own option check, before the simulation.
-    const std::string refused = validate_run_options(files, run_program_path(), args, procs, run_dir + "/validate.log");
+    const std::string refused =
+        model ? "" : validate_run_options(files, run_program_path(), args, procs, run_dir + "/validate.log");
     if (!refused.empty()) {
       std::fprintf(stderr, "radixk-sim: radixk-run refused its options (nothing was simulated):%s\n", refused.c_str());
       return 2;
     }
-    std::vector<std::string> cmd = radixk::platforms::smpirun_command(files, run_program_path(), args);
-    {
+    std::vector<std::string> cmd;
+    if (!model) {
+      cmd = radixk::platforms::smpirun_command(files, run_program_path(), args);
       std::ofstream f(run_dir + "/command.sh");
       f << "#!/bin/sh\n# radixk-sim " << m.name << " p=" << procs << "\n";
       for (const auto& [k, v] : files.env) f << "export " << k << "=" << shell_quote(v) << "\n";
       for (const auto& a : cmd) f << shell_quote(a) << " ";
       f << "\n";
     }
-    std::printf("radixk-sim  machine %s (%s)  p=%d  run folder %s\n", m.name.c_str(), m.description.c_str(), procs,
-                run_dir.c_str());
+    std::printf("radixk-sim  machine %s (%s)  p=%d  engine %s  run folder %s\n", m.name.c_str(),
+                m.description.c_str(), procs, engine.c_str(), run_dir.c_str());
     if (!costs_doc.is_null())
       std::printf("  compute costs (s/px): blend %.3g  copy %.3g  encode %.3g  step %.3g s  message %.3g s\n",
                   costs_doc["per_blend"].get<double>(), costs_doc["per_copy"].get<double>(),
@@ -375,11 +413,18 @@ int main(int argc, char** argv) {
                   radixk::platforms::placement_name(files.allocation.placement, files.allocation.mapping_order).c_str());
     std::fflush(stdout);
     if (dry_run) {
-      std::printf("  dry run: %s/command.sh\n", run_dir.c_str());
+      if (model) std::printf("  dry run: options valid, nothing simulated\n");
+      else std::printf("  dry run: %s/command.sh\n", run_dir.c_str());
       return 0;
     }
-    const int rc = run_command(cmd, files.env, run_dir + "/smpirun.log");
-    if (rc != 0) {
+    if (model) {
+      const int rc = radixk::sim::run_model(model_run, args);
+      if (rc != 0) {
+        std::fprintf(stderr, "radixk-sim: an invariant failed in the model engine (message above): this is a bug, "
+                             "please report it\n");
+        return 1;
+      }
+    } else if (const int rc = run_command(cmd, files.env, run_dir + "/smpirun.log"); rc != 0) {
       std::fprintf(stderr, "radixk-sim: smpirun exited with %d (log: %s/smpirun.log)%s\n", rc, run_dir.c_str(),
                    explain_failure(rc, read_file(run_dir + "/smpirun.log")).c_str());
       return rc == 2 ? 2 : 1;

@@ -523,3 +523,58 @@ if(TARGET radixk-sim)
            COMMAND sh -c "rm -rf '${_sr}' && mkdir -p '${_sr}' && '$<TARGET_FILE:radixk-sim>' --machine lens --procs 4 --width 64 --height 64 --k 2 --start raster --quiet --json '${_sr}/r.json' --run-dir '${_sr}/run' && /usr/bin/python3 -c \"import json,sys; r=json.load(open('${_sr}/r.json'))['repetitions'][0]; e=r['phases']['encode_s']; sys.exit(0 if e > 0 and r['total_s'] >= e else 'encode_s %g, total_s %g' % (e, r['total_s']))\"")
   set_tests_properties(smpi_start_raster_charges_encode PROPERTIES LABELS smpi TIMEOUT 120)
 endif()
+if(TARGET radixk-sim)
+  # radixk-sim --engine model: what it cannot honour is refused before any work, naming
+  # --engine smpi; an unknown engine is refused; a p whose memory estimate exceeds the host's
+  # (100000 boxes per rank: about 1.6 MB of index per rank at 32,768 ranks) is refused with the
+  # estimate (--dry-run: nothing would be simulated if it were not).
+  set(model_base --machine lens --procs 4 --width 16 --height 16 --k 2 --engine model)
+  set(bad_model_engine --machine lens --procs 4 --width 16 --height 16 --k 2 --engine fast)
+  set(pat_model_engine "--engine 'fast': use smpi .* or model")
+  set(bad_model_payload_real ${model_base} --payload real)
+  set(pat_model_payload_real "--payload real: the model engine composites indices only.*use --engine smpi")
+  set(bad_model_trace ${model_base} --trace)
+  set(pat_model_trace "--trace writes SimGrid's Paje trace.*use --engine smpi")
+  set(bad_model_cfg ${model_base} --cfg surf/precision:1e-9)
+  set(pat_model_cfg "--cfg sets SimGrid options.*use --engine smpi")
+  set(bad_model_check ${model_base} --check)
+  set(pat_model_check "--check compares real pixels.*use --engine smpi")
+  set(bad_model_output ${model_base} --output model-x.png)
+  set(pat_model_output "--output writes the gathered picture.*use --engine smpi")
+  set(bad_model_save_inputs ${model_base} --save-inputs model-saved)
+  set(pat_model_save_inputs "--save-inputs writes real pixels.*use --engine smpi")
+  set(bad_model_inputs ${model_base} --inputs ${CMAKE_CURRENT_SOURCE_DIR})
+  set(pat_model_inputs "--inputs composites saved pictures.*use --engine smpi")
+  set(bad_model_start_raster ${model_base} --start raster)
+  set(pat_model_start_raster "--start raster encodes real framebuffers.*use --engine smpi")
+  set(bad_model_phase_log ${model_base} --phase-log model-x.csv)
+  set(pat_model_phase_log "--phase-log .*use --engine smpi")
+  set(bad_model_fattree --machine ${PROJECT_SOURCE_DIR}/platforms/tests/data/whatif_fattree.json --procs 4
+                        --width 16 --height 16 --k 2 --engine model)
+  set(pat_model_fattree "the model engine cannot route it.*use --engine smpi")
+  set(bad_model_run_option ${model_base} --lb-threshold 7)
+  set(pat_model_run_option "--lb-threshold 7: the L threshold")
+  set(bad_model_memory --machine intrepid --procs 32768 --megapixels 64 --boxes-per-rank 100000 --k auto
+                       --engine model --dry-run)
+  set(pat_model_memory "--procs 32768: the model engine would need about [0-9.]+ GiB \\(estimate: [0-9]+ KiB per rank\\)")
+  foreach(case engine payload_real trace cfg check output save_inputs inputs start_raster phase_log fattree
+               run_option memory)
+    add_test(NAME sim_model_rejects_${case} COMMAND sh ${fail_script} "${pat_model_${case}}"
+                                                    $<TARGET_FILE:radixk-sim> ${bad_model_${case}})
+    set_tests_properties(sim_model_rejects_${case} PROPERTIES LABELS "sim;model" TIMEOUT 60
+                         WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+  endforeach()
+  # Valid options pass the model engine's checks (--dry-run: nothing simulated).
+  add_test(NAME sim_model_dry_run COMMAND $<TARGET_FILE:radixk-sim> ${model_base} --workload volume --dry-run
+                                          --run-dir ${CMAKE_CURRENT_BINARY_DIR}/model-dry-run)
+  set_tests_properties(sim_model_dry_run PROPERTIES LABELS "sim;model" TIMEOUT 60
+                       PASS_REGULAR_EXPRESSION "engine model.*dry run: options valid, nothing simulated")
+  # With the engine in the tree: the model's results against SMPI's on small runs (same fields,
+  # identical index-determined counts, total_s within a loose factor).
+  if(EXISTS ${PROJECT_SOURCE_DIR}/models/include/radixk/models/engine_frame.hpp)
+    add_test(NAME sim_model_vs_smpi
+             COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/model_vs_smpi.py --sim $<TARGET_FILE:radixk-sim>
+                     --out ${CMAKE_CURRENT_BINARY_DIR}/model_vs_smpi)
+    set_tests_properties(sim_model_vs_smpi PROPERTIES LABELS "sim;model;smpi" TIMEOUT 180)
+  endif()
+endif()

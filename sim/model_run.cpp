@@ -1,0 +1,236 @@
+// radixk-sim --engine model (model_run.hpp).
+#include "model_run.hpp"
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <memory>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "radixk/models/netmodel.hpp"
+#include "radixk/rle.hpp"
+#include "frame_results.hpp"
+#include "run_config.hpp"
+#include "sim_limits.hpp"
+
+// The engine's entry point (the coordinator's glue over ModelWorld). Until it is in the tree,
+// --engine model checks its options and inputs and then says that the engine is missing.
+#if __has_include("radixk/models/engine_frame.hpp")
+#include "radixk/models/engine_frame.hpp"
+#define RADIXK_HAVE_MODEL_ENGINE 1
+#else
+#define RADIXK_HAVE_MODEL_ENGINE 0
+#endif
+
+#ifndef RADIXK_VERSION
+#define RADIXK_VERSION "unknown"
+#endif
+
+namespace radixk::sim {
+namespace {
+
+constexpr const char* kUseSmpi = "; use --engine smpi";
+
+/// radixk-run's options as radixk-sim would give them to smpirun, parsed and checked as
+/// radixk-run checks them (for p ranks), plus the model engine's own refusals.
+struct ParsedRun {
+  FrameOptions opt{true};
+  Setup setup;
+};
+
+void refuse_unmodelled(const CLI::App& app, const FrameOptions& opt) {
+  if (opt.payload != "modeled")
+    throw Error("--payload " + opt.payload + ": the model engine composites indices only (--payload modeled)" +
+                kUseSmpi + " for real pixels");
+  const std::pair<bool, const char*> refused[] = {
+      {opt.check, "--check compares real pixels with the serial reference"},
+      {!opt.output.empty(), "--output writes the gathered picture, which needs real pixels"},
+      {!opt.save_inputs.empty(), "--save-inputs writes real pixels"},
+      {!opt.inputs.empty(), "--inputs composites saved pictures (real pixels)"},
+      {opt.start == "raster", "--start raster encodes real framebuffers"},
+      {!opt.phase_log.empty(), "--phase-log (and --trace) record SMPI's per-rank time line"},
+      {app.count("--validate-only") > 0 || app.count("--validate-procs") > 0,
+       "--validate-only and --validate-procs are radixk-sim's own check of radixk-run"},
+  };
+  for (const auto& [given, what] : refused)
+    if (given) throw Error(std::string(what) + ": the model engine does not do that" + kUseSmpi);
+}
+
+ParsedRun parse_run(const std::vector<std::string>& args, int p) {
+  ParsedRun pr;
+  CLI::App app{"radixk-sim --engine model: radixk-run's options"};
+  add_run_options(app, pr.opt, true);
+  std::vector<std::string> reversed(args.rbegin(), args.rend());  // CLI11 takes a vector back to front
+  try {
+    app.parse(reversed);
+  } catch (const CLI::ParseError& e) {
+    throw Error(std::string("radixk-run's options: ") + e.what());
+  }
+  refuse_unmodelled(app, pr.opt);  // first: these say to use --engine smpi
+  check_run_options(app, pr.opt, true);
+  pr.setup = make_setup(pr.opt, true, p);
+  check_outputs(pr.opt);
+  validate_workload(pr.opt, pr.setup.size, p);
+  return pr;
+}
+
+/// The machine's routes as the network model sees them; a topology whose routes are SimGrid's
+/// own (fat tree, dragonfly) is refused.
+std::unique_ptr<models::NetTopology> make_topology(const ModelRun& run) {
+  try {
+    return std::make_unique<models::NetTopology>(*run.machine, *run.allocation);
+  } catch (const platforms::MachineError& e) {
+    throw Error(std::string("machine ") + run.machine->name + ": the model engine cannot route it (" + e.what() +
+                ")" + kUseSmpi);
+  }
+}
+
+// Memory of a model run, measured (/usr/bin/time -v, maximum resident set size) on this
+// project's 2-core host: NOT YET MEASURED. The model engine (models/engine_frame.hpp) was not
+// in the tree when this was written; the figure below is a provisional upper bound to be
+// replaced by the measured bytes per rank at p = 1024 .. 32768 (peak RSS difference / p
+// difference, rounded up). What is known without the engine: per rank an EncodedImage (~100
+// bytes + 4 bytes per run, two runs per row of its nonempty pixels), its boxes vector (~64
+// bytes), its RankStats (~200 bytes + ~120 bytes per round) and its share of the network model
+// (flows: ~100 bytes per message, k - 1 messages per round).
+constexpr std::uint64_t kEngineBytesPerRank = 64 * 1024;  // provisional (see above)
+constexpr std::uint64_t kBytesPerRound = 120 + 128 * 8;   // RankStats round + flows of k <= 8 messages (provisional)
+
+/// Rows of nonempty pixels of one rank (what its index costs): synthetic, its boxes' rows; volume,
+/// the projection of a kd block (about 1 / cbrt(p) of the volume per axis, at most sqrt(3) of that
+/// on the screen, times the zoom: 1 fits the volume's bounding sphere to the image).
+std::int64_t rows_per_rank(const FrameOptions& opt, const ImageSize& size, int p) {
+  if (opt.workload == "volume") {
+    const double share = std::min(1.0, std::sqrt(3.0) * opt.zoom / std::cbrt(static_cast<double>(p)));
+    return static_cast<std::int64_t>(std::ceil(share * static_cast<double>(size.height)));
+  }
+  const models::SyntheticParams sp = synthetic_params(opt, size, p);
+  const double area = static_cast<double>(models::nonempty_area(sp)) / std::max(1, opt.boxes_per_rank);
+  const double h = std::sqrt(area * static_cast<double>(size.height) / static_cast<double>(size.width));
+  return opt.boxes_per_rank * std::min<std::int64_t>(size.height, static_cast<std::int64_t>(std::ceil(h)) + 1);
+}
+
+void check_memory(const ModelRun& run, const ParsedRun& pr, int p) {
+  if (!run.limit_check) return;
+  const Schedule s = make_schedule(pr.setup.cfg, p, pr.setup.size);
+  const std::uint64_t need =
+      model_memory_estimate(p, rows_per_rank(pr.opt, pr.setup.size, p), s.rounds() + 1);
+  const double need_gib = static_cast<double>(need) / (1024.0 * 1024.0 * 1024.0);
+  const double avail = mem_available_gib();
+  if (avail > 0 && need_gib > avail) {
+    char msg[400];
+    std::snprintf(msg, sizeof msg,
+                  "--procs %d: the model engine would need about %.1f GiB (estimate: %.0f KiB per rank), %.1f GiB "
+                  "are available; use fewer ranks or a smaller image (--no-limit-check to try anyway)",
+                  p, need_gib, static_cast<double>(need) / 1024.0 / p, avail);
+    throw Error(msg);
+  }
+}
+
+/// Every rank's input in this process, made as radixk-run's modeled payload makes its own.
+template <class F>
+struct ModelInputs {
+  std::vector<EncodedImage<F>> images;
+  std::vector<std::vector<Box>> boxes;
+  std::unique_ptr<VolumeWorld> volume;  // the scene, camera and kd tree, built once
+  VisibilityOrder order = VisibilityOrder::identity(1);
+};
+
+template <class F>
+void make_inputs(const FrameOptions& opt, const ImageSize& size, int p, ModelInputs<F>& in) {
+  const std::size_t n = static_cast<std::size_t>(p);
+  in.images.resize(n);
+  in.boxes.assign(n, {});
+  if (opt.workload == "volume") {
+    models::VolumeOptions vo = opt.volume;
+    const std::string range = measured_range_text(vo, size);
+    if (!range.empty()) vo.range_text = range;
+    in.volume = std::make_unique<VolumeWorld>(vo, size, false, p);
+    in.order = in.volume->kd.order(in.volume->camera);  // O(log p) lookups, no p-sized list
+    for (int r = 0; r < p; ++r) {
+      models::VolumeGrid data;
+      const models::RowSpans fp = volume_footprint(*in.volume, in.volume->kd.block(r), opt.footprint_brick, true, data);
+      if (!fp.box.empty()) in.boxes[static_cast<std::size_t>(r)].push_back(fp.box);
+      encode_index_only_spans(size, fp.box.y0, fp.row_start, fp.spans, in.images[static_cast<std::size_t>(r)]);
+    }
+    return;
+  }
+  const models::SyntheticParams sp = synthetic_params(opt, size, p);
+  models::validate(sp);
+  in.order = VisibilityOrder::from_name(opt.order, p, opt.seed);
+  for (int r = 0; r < p; ++r) {
+    in.boxes[static_cast<std::size_t>(r)] = models::boxes_for_rank(sp, r);
+    encode_index_only(size, in.boxes[static_cast<std::size_t>(r)], in.images[static_cast<std::size_t>(r)]);
+  }
+}
+
+template <class F>
+int run_frames(const ParsedRun& pr, models::NetTopology& topo, int p) {
+  const FrameOptions& opt = pr.opt;
+  const ImageSize& size = pr.setup.size;
+  ModelInputs<F> in;
+  make_inputs(opt, size, p, in);
+  // radixk-run charges each rank its encode before the frame's barrier: rank 0's is its
+  // generate_rank0_s (simulated), outside total_s.
+  const double gen_s =
+      pr.setup.charging ? pr.setup.cfg.costs.encode_seconds(static_cast<double>(union_area(in.boxes.front()))) : 0.0;
+#if RADIXK_HAVE_MODEL_ENGINE
+  int failures = 0;
+  nlohmann::json runs = nlohmann::json::array(), warmups = nlohmann::json::array();
+  for (int frame = 0; frame < opt.warmup + opt.repeat; ++frame) {
+    const bool warm = frame < opt.warmup;
+    const int rep = warm ? frame : frame - opt.warmup;
+    const auto stats = models::simulate_frame<F>(topo, in.images, in.boxes, in.order, pr.setup.cfg);
+    const Aggregate a = aggregate_ranks(stats, 0.0);
+    std::vector<std::pair<unsigned long long, unsigned long long>> pieces;
+    pieces.reserve(stats.size());
+    for (const auto& st : stats) pieces.emplace_back(st.final_piece.begin, st.final_piece.end);
+    const bool owned = stats.size() == static_cast<std::size_t>(p) && ranges_tile(pieces, size.pixels());
+    nlohmann::json r = frame_record(opt, pr.setup.cfg, pr.setup.table, size, p, F::name, rep, warm, a,
+                                    stats.front().ks, nullptr, gen_s, false, "model",
+                                    in.volume ? &in.volume->scene : nullptr);
+    if (!file_record(r, check_invariants(a, owned, "radixk-sim"), warm, opt.quiet, warmups, runs)) ++failures;
+    if (!opt.json_file.empty()) write_run_json(opt.json_file, "radixk-sim", RADIXK_VERSION, warmups, runs);
+  }
+  if (!opt.quiet && opt.repeat > 1) print_medians(runs);
+  return failures ? 3 : 0;
+#else
+  (void)topo;
+  (void)gen_s;
+  throw Error("--engine model: this build has no model engine yet (radixk/models/engine_frame.hpp is not in the "
+              "tree); the options and inputs were checked, nothing was simulated" + std::string(kUseSmpi));
+#endif
+}
+
+}  // namespace
+
+std::uint64_t model_memory_estimate(std::int64_t p, std::int64_t index_rows, int rounds) {
+  const std::uint64_t index = 128 + 8 * static_cast<std::uint64_t>(std::max<std::int64_t>(index_rows, 0) + 1);
+  const std::uint64_t per_rank =
+      kEngineBytesPerRank + index + 64 + static_cast<std::uint64_t>(std::max(rounds, 1)) * kBytesPerRound;
+  return static_cast<std::uint64_t>(std::max<std::int64_t>(p, 0)) * per_rank;
+}
+
+void validate_model_run(const ModelRun& run, const std::vector<std::string>& args) {
+  const int p = run.allocation->procs;
+  const ParsedRun pr = parse_run(args, p);
+  (void)make_topology(run);
+  check_memory(run, pr, p);
+}
+
+int run_model(const ModelRun& run, const std::vector<std::string>& args) {
+  const int p = run.allocation->procs;
+  const ParsedRun pr = parse_run(args, p);
+  const std::unique_ptr<models::NetTopology> topo = make_topology(run);
+  check_memory(run, pr, p);
+  if (pr.setup.format == "rgba32f") return run_frames<RGBA32F>(pr, *topo, p);
+  if (pr.setup.format == "rgba8") return run_frames<RGBA8>(pr, *topo, p);
+  return run_frames<RGBAZ32F>(pr, *topo, p);
+}
+
+}  // namespace radixk::sim

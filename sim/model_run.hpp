@@ -1,0 +1,44 @@
+// radixk-sim --engine model: one compositing configuration on the model
+// engine (models/include/radixk/models/engine.hpp) instead of SMPI. It takes
+// radixk-run's own options (sim/run_config.hpp, parsed from the same
+// argument list radixk-sim would give smpirun), makes every rank's input in
+// this one process (index-only images, as radixk-run's modeled payload
+// does: synthetic boxes, or the volume's kd blocks and their footprints,
+// the scene and camera built once), runs each frame for all p ranks with
+// models::simulate_frame, aggregates the ranks' statistics as radixk-run's
+// reductions do (frame_results.hpp) and writes the same results records,
+// plus "engine": "model", and the same summary. No MPI, no SimGrid.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "radixk/platforms/machine.hpp"
+
+namespace radixk::sim {
+
+/// What the model engine is given besides radixk-run's options.
+struct ModelRun {
+  const platforms::Machine* machine = nullptr;
+  const platforms::Allocation* allocation = nullptr;
+  bool limit_check = true;  ///< refuse a p whose estimated memory exceeds what is available
+};
+
+/// Parses and checks radixk-run's options `args` for the model engine (everything radixk-run
+/// checks, plus what the model cannot honour: those are refused naming --engine smpi), checks
+/// that the machine's routes can be modelled and the memory estimate, and runs nothing. Throws
+/// Error with the message. Called before the run (radixk-sim's "options valid" step).
+void validate_model_run(const ModelRun& run, const std::vector<std::string>& args);
+
+/// The same checks, then every frame. Returns radixk-run's exit code: 0, or 3 when an invariant
+/// failed; throws Error for bad input.
+int run_model(const ModelRun& run, const std::vector<std::string>& args);
+
+/// Estimated peak memory of a model run (bytes) for p ranks of this image: every rank's input
+/// index and statistics, and the engine's per-rank state (see model_run.cpp for how the figures
+/// were obtained). `index_rows` is a rank's rows of nonempty pixels (its index costs about two
+/// runs per row).
+std::uint64_t model_memory_estimate(std::int64_t p, std::int64_t index_rows, int rounds);
+
+}  // namespace radixk::sim
