@@ -578,3 +578,8 @@ if(TARGET radixk-sim)
     set_tests_properties(sim_model_vs_smpi PROPERTIES LABELS "sim;model;smpi" TIMEOUT 180)
   endif()
 endif()
+# The aggregation over ranks shared by radixk-run (MPI reductions) and the model engine.
+add_executable(test_frame_results test_frame_results.cpp)
+target_include_directories(test_frame_results PRIVATE ${PROJECT_SOURCE_DIR}/sim)
+target_link_libraries(test_frame_results PRIVATE radixk_core nlohmann_json::nlohmann_json GTest::gtest GTest::gtest_main)
+gtest_discover_tests(test_frame_results DISCOVERY_TIMEOUT 60 PROPERTIES LABELS sim)
