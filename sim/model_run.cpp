@@ -90,16 +90,19 @@ std::unique_ptr<models::NetTopology> make_topology(const ModelRun& run) {
   }
 }
 
-// Memory of a model run, measured (/usr/bin/time -v, maximum resident set size) on this
-// project's 2-core host: NOT YET MEASURED. The model engine (models/engine_frame.hpp) was not
-// in the tree when this was written; the figure below is a provisional upper bound to be
-// replaced by the measured bytes per rank at p = 1024 .. 32768 (peak RSS difference / p
-// difference, rounded up). What is known without the engine: per rank an EncodedImage (~100
-// bytes + 4 bytes per run, two runs per row of its nonempty pixels), its boxes vector (~64
-// bytes), its RankStats (~200 bytes + ~120 bytes per round) and its share of the network model
-// (flows: ~100 bytes per message, k - 1 messages per round).
+// Memory of a model run per rank (peak RSS, /usr/bin/time -v, on this project's 2-core host).
+// Inputs, measured 2026-12-15 (radixk-sim --engine model --machine intrepid --megapixels 64 --k auto
+// --no-costs, before the engine was in the tree: inputs made, nothing simulated): peak RSS 40.2 MB
+// at p = 4096, 144.2 MB at p = 32768, so 3.6 KiB per rank for a 256-row box (65,536 pixels);
+// the estimate below charges 16 bytes per row (two 4-byte runs, twice for the index vector's
+// growth) + 256 bytes per image and box list: 4.4 KiB for that box. The engine's own state
+// (coroutine frames, requests, flows, RankStats with its rounds): NOT YET MEASURED (the engine
+// was not merged when this was written); kEngineBytesPerRank and kBytesPerRound are provisional
+// upper guesses, to be replaced by the measured difference of peak RSS between p = 1024 and
+// p = 32768 over the difference in p, rounded up.
 constexpr std::uint64_t kEngineBytesPerRank = 64 * 1024;  // provisional (see above)
 constexpr std::uint64_t kBytesPerRound = 120 + 128 * 8;   // RankStats round + flows of k <= 8 messages (provisional)
+constexpr std::uint64_t kInputBytesPerRank = 256, kInputBytesPerRow = 16;  // measured (see above)
 
 /// Rows of nonempty pixels of one rank (what its index costs): synthetic, its boxes' rows; volume,
 /// the projection of a kd block (about 1 / cbrt(p) of the volume per axis, at most sqrt(3) of that
@@ -210,9 +213,10 @@ int run_frames(const ParsedRun& pr, models::NetTopology& topo, int p) {
 }  // namespace
 
 std::uint64_t model_memory_estimate(std::int64_t p, std::int64_t index_rows, int rounds) {
-  const std::uint64_t index = 128 + 8 * static_cast<std::uint64_t>(std::max<std::int64_t>(index_rows, 0) + 1);
+  const std::uint64_t input =
+      kInputBytesPerRank + kInputBytesPerRow * static_cast<std::uint64_t>(std::max<std::int64_t>(index_rows, 0) + 1);
   const std::uint64_t per_rank =
-      kEngineBytesPerRank + index + 64 + static_cast<std::uint64_t>(std::max(rounds, 1)) * kBytesPerRound;
+      kEngineBytesPerRank + input + static_cast<std::uint64_t>(std::max(rounds, 1)) * kBytesPerRound;
   return static_cast<std::uint64_t>(std::max<std::int64_t>(p, 0)) * per_rank;
 }
 
