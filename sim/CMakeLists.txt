@@ -42,11 +42,8 @@ endif()
 # --engine model the model engine in this process (model_run.cpp; no SimGrid).
 if(RADIXK_BUILD_SMPI)
   add_executable(radixk-sim radixk_sim.cpp model_run.cpp)
-  target_link_libraries(radixk-sim PRIVATE radixk_platforms radixk_netmodel radixk_models radixk_imageio radixk_ktable radixk_core
+  target_link_libraries(radixk-sim PRIVATE radixk_platforms radixk_engine radixk_netmodel radixk_models radixk_imageio radixk_ktable radixk_core
                                            CLI11::CLI11 nlohmann_json::nlohmann_json)
-  if(TARGET radixk_engine)  # the model engine's world (models/): --engine model runs on it
-    target_link_libraries(radixk-sim PRIVATE radixk_engine)
-  endif()
   target_compile_definitions(radixk-sim PRIVATE RADIXK_VERSION="${PROJECT_VERSION}"
     RADIXK_RUN_SMPI_BUILD_PATH="$<TARGET_FILE:radixk-run-smpi>"
     RADIXK_RUN_SMPI_INSTALL_PATH="${CMAKE_INSTALL_FULL_LIBDIR}/libradixk-run-smpi.so")

@@ -12,20 +12,13 @@
 #include <utility>
 #include <vector>
 
+#include "radixk/models/engine_frame.hpp"
 #include "radixk/models/netmodel.hpp"
 #include "radixk/rle.hpp"
 #include "frame_results.hpp"
 #include "run_config.hpp"
 #include "sim_limits.hpp"
 
-// The engine's entry point (the coordinator's glue over ModelWorld). Until it is in the tree,
-// --engine model checks its options and inputs and then says that the engine is missing.
-#if __has_include("radixk/models/engine_frame.hpp")
-#include "radixk/models/engine_frame.hpp"
-#define RADIXK_HAVE_MODEL_ENGINE 1
-#else
-#define RADIXK_HAVE_MODEL_ENGINE 0
-#endif
 
 #ifndef RADIXK_VERSION
 #define RADIXK_VERSION "unknown"
@@ -90,19 +83,23 @@ std::unique_ptr<models::NetTopology> make_topology(const ModelRun& run) {
   }
 }
 
-// Memory of a model run per rank (peak RSS, /usr/bin/time -v, on this project's 2-core host).
-// Inputs, measured 2026-12-15 (radixk-sim --engine model --machine intrepid --megapixels 64 --k auto
-// --no-costs, before the engine was in the tree: inputs made, nothing simulated): peak RSS 40.2 MB
-// at p = 4096, 144.2 MB at p = 32768, so 3.6 KiB per rank for a 256-row box (65,536 pixels);
-// the estimate below charges 16 bytes per row (two 4-byte runs, twice for the index vector's
-// growth) + 256 bytes per image and box list: 4.4 KiB for that box. The engine's own state
-// (coroutine frames, requests, flows, RankStats with its rounds): NOT YET MEASURED (the engine
-// was not merged when this was written); kEngineBytesPerRank and kBytesPerRound are provisional
-// upper guesses, to be replaced by the measured difference of peak RSS between p = 1024 and
-// p = 32768 over the difference in p, rounded up.
-constexpr std::uint64_t kEngineBytesPerRank = 64 * 1024;  // provisional (see above)
-constexpr std::uint64_t kBytesPerRound = 120 + 128 * 8;   // RankStats round + flows of k <= 8 messages (provisional)
-constexpr std::uint64_t kInputBytesPerRank = 256, kInputBytesPerRow = 16;  // measured (see above)
+// Memory of a model run (peak RSS, /usr/bin/time -v, this project's 2-core host, 2026-12-15;
+// radixk-sim --engine model --machine intrepid --megapixels 64 --quiet, one run at a time):
+//   p = 256 k auto ([128, 2], 32,768 messages): 57.6 MB; p = 512 ([128, 4], 66,560): 105.7 MB;
+//   p = 1024 ([128, 8], 137,216): 191.2 MB; p = 1024 --k 8 ([8, 8, 8, 2], 22,528): 94.8 MB;
+//   p = 2048 --k 8 ([8, 8, 8, 4], 49,152): 183.8 MB.
+// A least-squares reading of these: 9 MB + 65 KiB per rank + 0.84 KiB per message (the two
+// p = 1024 runs differ only in messages: 96.4 MB for 114,688 more). The per-rank part holds its
+// input (about 10 KiB of index at p = 2048: 645 rows), so the engine's own is about 55 KiB per rank
+// (coroutine frame, compositor, transport, RankStats) and the network model's about 0.84 KiB per
+// message (a flow, its route's links, two requests). Inputs alone (the same runs before the
+// engine was merged: inputs made, nothing simulated): 3.6 KiB per rank for a 256-row box at
+// p = 4096 .. 32768. The estimate rounds each figure up: 64 KiB per rank, 1 KiB per message,
+// 256 B + 16 B per row of input (two 4-byte runs per row, twice for the vector's growth).
+// p = 4096 at 64 MP k auto did not finish in 300 s, so nothing above p = 2048 was measured.
+constexpr std::uint64_t kEngineBytesPerRank = 64 * 1024;
+constexpr std::uint64_t kBytesPerMessage = 1024;
+constexpr std::uint64_t kInputBytesPerRank = 256, kInputBytesPerRow = 16;
 
 /// Rows of nonempty pixels of one rank (what its index costs): synthetic, its boxes' rows; volume,
 /// the projection of a kd block (about 1 / cbrt(p) of the volume per axis, at most sqrt(3) of that
@@ -121,8 +118,9 @@ std::int64_t rows_per_rank(const FrameOptions& opt, const ImageSize& size, int p
 void check_memory(const ModelRun& run, const ParsedRun& pr, int p) {
   if (!run.limit_check) return;
   const Schedule s = make_schedule(pr.setup.cfg, p, pr.setup.size);
-  const std::uint64_t need =
-      model_memory_estimate(p, rows_per_rank(pr.opt, pr.setup.size, p), s.rounds() + 1);
+  std::int64_t messages = 1;  // the fold's
+  for (int k : s.ks()) messages += k - 1;
+  const std::uint64_t need = model_memory_estimate(p, rows_per_rank(pr.opt, pr.setup.size, p), messages);
   const double need_gib = static_cast<double>(need) / (1024.0 * 1024.0 * 1024.0);
   const double avail = mem_available_gib();
   if (avail > 0 && need_gib > avail) {
@@ -182,7 +180,6 @@ int run_frames(const ParsedRun& pr, models::NetTopology& topo, int p) {
   // generate_rank0_s (simulated), outside total_s.
   const double gen_s =
       pr.setup.charging ? pr.setup.cfg.costs.encode_seconds(static_cast<double>(union_area(in.boxes.front()))) : 0.0;
-#if RADIXK_HAVE_MODEL_ENGINE
   int failures = 0;
   nlohmann::json runs = nlohmann::json::array(), warmups = nlohmann::json::array();
   for (int frame = 0; frame < opt.warmup + opt.repeat; ++frame) {
@@ -202,21 +199,15 @@ int run_frames(const ParsedRun& pr, models::NetTopology& topo, int p) {
   }
   if (!opt.quiet && opt.repeat > 1) print_medians(runs);
   return failures ? 3 : 0;
-#else
-  (void)topo;
-  (void)gen_s;
-  throw Error("--engine model: this build has no model engine yet (radixk/models/engine_frame.hpp is not in the "
-              "tree); the options and inputs were checked, nothing was simulated" + std::string(kUseSmpi));
-#endif
 }
 
 }  // namespace
 
-std::uint64_t model_memory_estimate(std::int64_t p, std::int64_t index_rows, int rounds) {
+std::uint64_t model_memory_estimate(std::int64_t p, std::int64_t index_rows, std::int64_t messages_per_rank) {
   const std::uint64_t input =
       kInputBytesPerRank + kInputBytesPerRow * static_cast<std::uint64_t>(std::max<std::int64_t>(index_rows, 0) + 1);
   const std::uint64_t per_rank =
-      kEngineBytesPerRank + input + static_cast<std::uint64_t>(std::max(rounds, 1)) * kBytesPerRound;
+      kEngineBytesPerRank + input + kBytesPerMessage * static_cast<std::uint64_t>(std::max<std::int64_t>(messages_per_rank, 0));
   return static_cast<std::uint64_t>(std::max<std::int64_t>(p, 0)) * per_rank;
 }
 

@@ -35,10 +35,11 @@ void validate_model_run(const ModelRun& run, const std::vector<std::string>& arg
 /// failed; throws Error for bad input.
 int run_model(const ModelRun& run, const std::vector<std::string>& args);
 
-/// Estimated peak memory of a model run (bytes) for p ranks of this image: every rank's input
-/// index and statistics, and the engine's per-rank state (see model_run.cpp for how the figures
-/// were obtained). `index_rows` is a rank's rows of nonempty pixels (its index costs about two
-/// runs per row).
-std::uint64_t model_memory_estimate(std::int64_t p, std::int64_t index_rows, int rounds);
+/// Estimated peak memory of a model run (bytes) for p ranks: every rank's input index, the
+/// engine's per-rank state and the network model's per-message state (model_run.cpp says how the
+/// figures were measured). `index_rows` is a rank's rows of nonempty pixels (its index costs
+/// about two runs per row); `messages_per_rank` what a rank sends in a frame (the sum of k - 1
+/// over the rounds, plus the fold's).
+std::uint64_t model_memory_estimate(std::int64_t p, std::int64_t index_rows, std::int64_t messages_per_rank);
 
 }  // namespace radixk::sim

@@ -569,14 +569,12 @@ if(TARGET radixk-sim)
                                           --run-dir ${CMAKE_CURRENT_BINARY_DIR}/model-dry-run)
   set_tests_properties(sim_model_dry_run PROPERTIES LABELS "sim;model" TIMEOUT 60
                        PASS_REGULAR_EXPRESSION "engine model.*dry run: options valid, nothing simulated")
-  # With the engine in the tree: the model's results against SMPI's on small runs (same fields,
-  # identical index-determined counts, total_s within a loose factor).
-  if(EXISTS ${PROJECT_SOURCE_DIR}/models/include/radixk/models/engine_frame.hpp)
-    add_test(NAME sim_model_vs_smpi
-             COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/model_vs_smpi.py --sim $<TARGET_FILE:radixk-sim>
-                     --out ${CMAKE_CURRENT_BINARY_DIR}/model_vs_smpi)
-    set_tests_properties(sim_model_vs_smpi PROPERTIES LABELS "sim;model;smpi" TIMEOUT 180)
-  endif()
+  # The model's results against SMPI's on small runs (same fields, identical index-determined
+  # counts, total_s within a loose factor).
+  add_test(NAME sim_model_vs_smpi
+           COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/model_vs_smpi.py --sim $<TARGET_FILE:radixk-sim>
+                   --out ${CMAKE_CURRENT_BINARY_DIR}/model_vs_smpi)
+  set_tests_properties(sim_model_vs_smpi PROPERTIES LABELS "sim;model;smpi" TIMEOUT 180)
 endif()
 # The aggregation over ranks shared by radixk-run (MPI reductions) and the model engine.
 add_executable(test_frame_results test_frame_results.cpp)
