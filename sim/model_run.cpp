@@ -94,9 +94,11 @@ std::unique_ptr<models::NetTopology> make_topology(const ModelRun& run) {
 // (coroutine frame, compositor, transport, RankStats) and the network model's about 0.84 KiB per
 // message (a flow, its route's links, two requests). Inputs alone (the same runs before the
 // engine was merged: inputs made, nothing simulated): 3.6 KiB per rank for a 256-row box at
-// p = 4096 .. 32768. The estimate rounds each figure up: 64 KiB per rank, 1 KiB per message,
-// 256 B + 16 B per row of input (two 4-byte runs per row, twice for the vector's growth).
+// p = 4096 .. 32768. The estimate rounds each figure up: 16 MiB for the program, 64 KiB per
+// rank, 1 KiB per message, 256 B + 16 B per row of input (two 4-byte runs per row, twice for the
+// vector's growth): 73, 128, 239, 122 and 225 MB for the five runs above (measured 58 .. 191).
 // p = 4096 at 64 MP k auto did not finish in 300 s, so nothing above p = 2048 was measured.
+constexpr std::uint64_t kProgramBytes = 16u << 20;
 constexpr std::uint64_t kEngineBytesPerRank = 64 * 1024;
 constexpr std::uint64_t kBytesPerMessage = 1024;
 constexpr std::uint64_t kInputBytesPerRank = 256, kInputBytesPerRow = 16;
@@ -208,7 +210,7 @@ std::uint64_t model_memory_estimate(std::int64_t p, std::int64_t index_rows, std
       kInputBytesPerRank + kInputBytesPerRow * static_cast<std::uint64_t>(std::max<std::int64_t>(index_rows, 0) + 1);
   const std::uint64_t per_rank =
       kEngineBytesPerRank + input + kBytesPerMessage * static_cast<std::uint64_t>(std::max<std::int64_t>(messages_per_rank, 0));
-  return static_cast<std::uint64_t>(std::max<std::int64_t>(p, 0)) * per_rank;
+  return kProgramBytes + static_cast<std::uint64_t>(std::max<std::int64_t>(p, 0)) * per_rank;
 }
 
 void validate_model_run(const ModelRun& run, const std::vector<std::string>& args) {
