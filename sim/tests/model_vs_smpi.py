@@ -23,13 +23,15 @@ CASES = [
     ("synthetic-k4", ["--machine", "intrepid", "--procs", "16", "--megapixels", "1", "--k", "4"]),
     ("synthetic-lb-auto", ["--machine", "jaguar", "--procs", "12", "--width", "512", "--height", "384",
                            "--k", "auto", "--lb", "auto", "--boxes-per-rank", "2", "--format", "rgba8"]),
+    ("synthetic-lb-on", ["--machine", "eureka", "--procs", "24", "--width", "640", "--height", "480", "--k", "4",
+                         "--lb", "on", "--empty-fraction", "0.25", "--order", "random"]),
     ("volume", ["--machine", "intrepid", "--procs", "8", "--width", "256", "--height", "256", "--k", "2",
                 "--workload", "volume", "--zoom", "1.5"]),
 ]
 EXACT = ["ks", "L", "balanced", "bytes_sent", "bytes_received", "bytes_raw", "messages", "announcements",
          "blended", "copied"]
 ROUND_EXACT = ["k", "messages", "bytes_sent", "bytes_raw", "bytes_received", "redistributed_bytes"]
-TOTAL_FACTOR = 2.0  # loose: the engines share the round logic and costs, not the network solver
+TOTAL_FACTOR = 1.25  # loose: the engines share the round logic and costs, not the network solver
 
 
 def run(sim, engine, opts, folder):
