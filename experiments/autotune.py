@@ -184,6 +184,7 @@ class Runner:
         self.requested = set()
 
     def run(self, pts):
+        pts = study.with_engine(pts, self.args)
         keys = [sweep.point_key(p) for p in pts]
         self.requested.update(keys)
         if self.args.report_only or not pts:
@@ -519,7 +520,7 @@ def main(argv=None):
         ap.error("every k must be >= 2")
     args.seeds_list = list(range(1, (args.seeds or 2) + 1))
 
-    tag = "autotune-" + name + ("-quick" if args.quick else "")
+    tag = study.engine_name("autotune-" + name + ("-quick" if args.quick else ""), args)
     out = os.path.abspath(args.out) if args.out else os.path.join(HERE, "results", tag)
     runs = os.path.abspath(args.runs_dir) if args.runs_dir else os.path.join(HERE, "runs", tag)
     table_path = os.path.abspath(args.table) if args.table else os.path.join(out, "ktable-%s.json" % name)

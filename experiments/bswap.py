@@ -320,6 +320,7 @@ def main(argv=None):
     if args.lb is None:
         args.lb = volume.LB if vol else "off"
     name = ("bswap-volume" if vol else "bswap") + ("-quick" if args.quick else "")
+    name = study.engine_name(name, args)
     out = args.out or os.path.join(HERE, "results", name)
     runs = args.runs_dir or os.path.join(HERE, "runs", name)
     study.preflight(args, out, runs)
@@ -354,7 +355,7 @@ def main(argv=None):
         pts = build_points(machines, procs, sizes, zooms, seeds, args.payload, args.lb)
     recs = study.run(pts, out, runs, args, weight=weight,
                      row=lambda p: "%s p=%d" % (p["machine"], p["procs"]),
-                     reuse=volume.sibling_results(HERE) if vol else ())
+                     reuse=volume.sibling_results(HERE, args.engine) if vol else ())
     rows = rows_of(recs)
     if not rows:
         sys.stderr.write("no complete pairs yet in %s\n" % out)

@@ -291,6 +291,7 @@ def main(argv=None):
     args.argv = study.portable_argv(sys.argv[1:] if argv is None else argv)
 
     name = "ktune-quick" if args.quick else "ktune"
+    name = study.engine_name(name, args)
     out = args.out or os.path.join(HERE, "results", name)
     runs = args.runs_dir or os.path.join(HERE, "runs", name)
     study.preflight(args, out, runs)

@@ -220,6 +220,7 @@ def main(argv=None):
     args.argv = study.portable_argv(sys.argv[1:] if argv is None else argv)
 
     name = "strongscale-quick" if args.quick else "strongscale"
+    name = study.engine_name(name, args)
     out = args.out or os.path.join(HERE, "results", name)
     runs = args.runs_dir or os.path.join(HERE, "runs", name)
     study.preflight(args, out, runs)
@@ -239,7 +240,7 @@ def main(argv=None):
 
     pts = build_points(machines, procs, sizes, zooms, args.volume, args.payload)
     recs = study.run(pts, out, runs, args, weight=weight,
-                     row=lambda p: "%s p=%d" % (p["machine"], p["procs"]), reuse=volume.sibling_results(HERE))
+                     row=lambda p: "%s p=%d" % (p["machine"], p["procs"]), reuse=volume.sibling_results(HERE, args.engine))
     rows = rows_of(recs)
     if not rows:
         sys.stderr.write("no results yet in %s\n" % out)

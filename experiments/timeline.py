@@ -169,6 +169,7 @@ def main(argv=None):
                     help="auto (default): real up to 8 MP, modeled above (64 ranks x 32 MP of real "
                          "pixels need about 20 GB: two at once ran out of memory on this 23 GB machine)")
     ap.add_argument("--jobs", type=int, default=2, help="concurrent simulations (default 2)")
+    study.engine_args(ap)
     ap.add_argument("--out", help="output folder (default experiments/results/timeline[-quick])")
     ap.add_argument("--runs-dir", help="run folders (default experiments/runs/timeline[-quick])")
     ap.add_argument("--sim", help="radixk-sim executable (default $RADIXK_SIM, else the repository's own "
@@ -177,6 +178,10 @@ def main(argv=None):
     shown_argv = study.portable_argv(sys.argv[1:] if argv is None else argv)
 
     name = "timeline-quick" if args.quick else "timeline"
+    name = study.engine_name(name, args)
+    if args.engine == "model":
+        study.fail("timeline: the timelines are drawn from SimGrid's Paje trace (radixk-sim --trace), which only "
+                   "the SMPI engine writes; run this study with --engine smpi (the default)")
     out = args.out or os.path.join(HERE, "results", name)
     runs = args.runs_dir or os.path.join(HERE, "runs", name)
     study.preflight(args, out, runs)
@@ -192,6 +197,7 @@ def main(argv=None):
                             "seed": args.seed, "zoom": args.zoom if args.zoom != 1.0 else None,
                             "payload": args.payload if args.payload != "auto" else ("real" if mp <= 8 else "modeled"),
                             "trace": True})
+    pts = study.with_engine(pts, args)
     results = os.path.join(out, "results.jsonl")
 
     # A record whose phase log is gone (run folder deleted, copy missing)

@@ -107,6 +107,7 @@ def run(points, out, runs, args, weight=None, row=None, reuse=()):
     first. A failure of the runner itself (not of a simulation) ends the
     command with one error (exit 2), after logging the invocation."""
     results = os.path.join(out, "results.jsonl")
+    points = with_engine(points, args)
     sweep.merge_parts(results)
     if not args.report_only:
         be = backend(args, name=os.path.basename(os.path.abspath(out)))
@@ -243,7 +244,30 @@ def failures_md(out, points):
     return L
 
 
+ENGINES = ("smpi", "model")
+
+
+def engine_args(ap):
+    ap.add_argument("--engine", choices=ENGINES, default="smpi",
+                    help="radixk-sim engine: smpi (SimGrid SMPI, the ground truth; default) or model (the fast "
+                         "model engine, validated against SMPI in experiments/results/validate-model); model "
+                         "results go to <study>-model folders")
+
+
+def engine_name(name, args):
+    """The study's folder name for this engine: <name> for SMPI, <name>-model for the model."""
+    return name + ("-model" if getattr(args, "engine", "smpi") == "model" else "")
+
+
+def with_engine(points, args):
+    """The points as radixk-sim runs them with this engine (SMPI points keep their old keys)."""
+    if getattr(args, "engine", "smpi") != "model":
+        return points
+    return [dict(p, engine="model") for p in points]
+
+
 def common_args(ap):
+    engine_args(ap)
     ap.add_argument("--payload", default="modeled", choices=("modeled", "real"),
                     help="radixk-sim payload (default modeled: true-size messages, no pixels)")
     ap.add_argument("--jobs", type=int, default=2, help="concurrent simulations (default 2 = cores here)")

@@ -30,9 +30,10 @@ QUICK_PROCS = (8, 16, 32, 64)
 RESULT_FOLDERS = ("strongscale", "strongscale-quick", "bswap-volume", "bswap-volume-quick")
 
 
-def sibling_results(experiments_dir):
-    """The results.jsonl files of RESULT_FOLDERS (the sweep skips its own)."""
-    return [os.path.join(experiments_dir, "results", f, "results.jsonl") for f in RESULT_FOLDERS]
+def sibling_results(experiments_dir, engine="smpi"):
+    """The results.jsonl files of RESULT_FOLDERS (the sweep skips its own), of this engine's folders."""
+    suffix = "-model" if engine == "model" else ""
+    return [os.path.join(experiments_dir, "results", f + suffix, "results.jsonl") for f in RESULT_FOLDERS]
 
 
 def point(machine, procs, megapixels=MEGAPIXELS, zoom=1.0, volume=VOLUME, payload="modeled", lb=LB, **extra):
