@@ -120,7 +120,9 @@ TEST(EngineFrame, PiecesTileAndBytesBalanceForManyP) {
         EXPECT_EQ(x.ks, s.ks());
         EXPECT_EQ(x.rounds.size(), static_cast<std::size_t>(s.rounds()));
       }
-      if (p > 1) EXPECT_GT(slowest(st), 0);
+      if (p > 1) {
+        EXPECT_GT(slowest(st), 0);
+      }
     }
   }
 }
