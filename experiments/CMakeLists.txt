@@ -48,3 +48,13 @@ set_tests_properties(experiments.slurm PROPERTIES LABELS "experiments;slurm" TIM
 add_test(NAME experiments.loadbalance_arms
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tests/test_loadbalance_arms.py)
 set_tests_properties(experiments.loadbalance_arms PROPERTIES LABELS "experiments" TIMEOUT 60)
+
+# validate_model.py (issue 13, item 3): a fake radixk-sim with known times per
+# engine checks the report's numbers (errors, percentiles, best k per cell,
+# SMPI's gap, balancing decisions, PASS/FAIL), --smpi-records and the errors
+# before a run; ~5-40 s. Given a radixk-sim with --engine model as argument
+# the test also runs the real slice (lens p = 8, k 2 and 8, 4 MP, lb off/on,
+# both engines; seconds).
+add_test(NAME experiments.validate_model
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tests/test_validate_model.py)
+set_tests_properties(experiments.validate_model PROPERTIES LABELS "experiments" TIMEOUT 180)
