@@ -58,3 +58,11 @@ set_tests_properties(experiments.loadbalance_arms PROPERTIES LABELS "experiments
 add_test(NAME experiments.validate_model
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tests/test_validate_model.py)
 set_tests_properties(experiments.validate_model PROPERTIES LABELS "experiments" TIMEOUT 180)
+
+# sim/bench/engine_speed.py (issue 13, item 4): a fake radixk-sim checks the
+# records (wall, CPU, peak memory, load, commit, command), the markdown table
+# and targets, the rerun, the errors, and --table1 through the sweep runner
+# and through ktune.py --engine model. ~10-25 s.
+add_test(NAME experiments.engine_speed
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tests/test_engine_speed.py)
+set_tests_properties(experiments.engine_speed PROPERTIES LABELS "experiments" TIMEOUT 180)
