@@ -162,7 +162,8 @@ def read_smpi_records(paths):
                 continue
             pt = {k: v for k, v in pt.items() if k != "engine"}
             out[bare(pt)] = {"point": pt, "total_s": r["total_s"], "wall_s": rec.get("wall_s"),
-                             "ks": r.get("ks"), "balanced": r.get("balanced"), "source": src}
+                             "ks": r.get("ks"), "balanced": r.get("balanced"), "source": src,
+                             "date": rec.get("finished")}
             n += 1
         with open(path, "r", encoding="utf-8") as f:
             for line in f:
@@ -176,7 +177,7 @@ def read_smpi_records(paths):
                     continue
                 pt = scale_point(rec)
                 out[bare(pt)] = {"point": pt, "total_s": rec["simulated_total_s"], "wall_s": rec.get("wall_s"),
-                                 "ks": rec.get("ks"), "balanced": None, "source": src}
+                                 "ks": rec.get("ks"), "balanced": None, "source": src, "date": rec.get("date")}
                 n += 1
         if n == 0:
             raise ValueError("--smpi-records %s holds no successful SMPI record (neither a study's results.jsonl "
@@ -240,7 +241,7 @@ def make_pairs(entries):
                     "err": mo["total_s"] / sm["total_s"] - 1.0, "smpi_wall_s": sm.get("wall_s"),
                     "model_wall_s": mo.get("wall_s"), "smpi_ks": sm.get("ks"), "model_ks": mo.get("ks"),
                     "smpi_balanced": sm.get("balanced"), "model_balanced": mo.get("balanced"),
-                    "source": source, "in_grid": in_grid})
+                    "source": source, "in_grid": in_grid, "smpi_date": sm.get("date")})
     return out
 
 
@@ -511,6 +512,18 @@ def report(out, args, grid_pts, entries, pairs, cells, lbs, machines, setup):
                               for p in sorted({x["procs"] for x in pairs})])
         L += stats_rows("source", [(s, [x for x in pairs if x["source"] == s])
                                    for s in sorted({x["source"] for x in pairs})])
+        L.append("### The worst cells\n")
+        L.append("Cells (machine, p, MP, workload, lb) by their worst \\|error\\| over their k and seeds:\n")
+        L.append("| machine | p | MP | workload | lb | points | median \\|err\\| | worst | mean err (bias) |")
+        L.append("|---|---|---|---|---|---|---|---|---|")
+        byc = {}
+        for x in pairs:
+            byc.setdefault(cell_of(x), []).append(x)
+        for c, xs in sorted(byc.items(), key=lambda kv: -err_stats(kv[1])["worst"])[:args.worst]:
+            s_ = err_stats(xs)
+            L.append("| %s | %d | %g | %s | %s | %d | %s | %s | %+.2f%% |" % (
+                c + (s_["n"], pct(s_["median"]), pct(s_["worst"]), 100 * s_["bias"])))
+        L.append("")
         L.append("### The worst points\n")
         L.append("| point | SMPI total_s | model total_s | error | SMPI k list | model k list |")
         L.append("|---|---|---|---|---|---|")
@@ -522,11 +535,16 @@ def report(out, args, grid_pts, entries, pairs, cells, lbs, machines, setup):
     recorded = [x for x in pairs if not x["in_grid"]]
     if recorded:
         L.append("## Recorded SMPI runs outside the grid (`--smpi-records`)\n")
-        L.append("| point | source | SMPI total_s | model total_s | error | SMPI wall | model wall |")
-        L.append("|---|---|---|---|---|---|---|")
+        L.append("SMPI's records keep the date they were simulated: a record from before a change of the "
+                 "models (e.g. the node model of 2026-12-15, `experiments/README.md`) compares the model with an "
+                 "older SMPI.\n")
+        L.append("| point | source (date) | SMPI k list | model k list | SMPI total_s | model total_s | error | "
+                 "SMPI wall | model wall |")
+        L.append("|---|---|---|---|---|---|---|---|---|")
         for x in sorted(recorded, key=lambda x: (x["machine"], x["procs"], str(x["k"]))):
-            L.append("| %s | `%s` | %.6g | %.6g | %+.2f%% | %s | %s |" % (
-                where(x), x["source"], x["smpi_s"], x["model_s"], 100 * x["err"],
+            L.append("| %s | `%s` (%s) | %s | %s | %.6g | %.6g | %+.2f%% | %s | %s |" % (
+                where(x), x["source"], x["smpi_date"] or "?", "x".join(map(str, x["smpi_ks"] or [])),
+                "x".join(map(str, x["model_ks"] or [])), x["smpi_s"], x["model_s"], 100 * x["err"],
                 "%.0f s" % x["smpi_wall_s"] if x["smpi_wall_s"] is not None else "?",
                 "%.2f s" % x["model_wall_s"] if x["model_wall_s"] is not None else "?"))
         L.append("")
