@@ -81,8 +81,13 @@ TARGET_SAME_K = 0.90
 TARGET_K_GAP = 0.03
 TARGET_SAME_LB = 0.90
 
-# options the model engine cannot honour (radixk-sim refuses them with --engine model)
-MODEL_REFUSES = ("trace",)
+# options the model engine does not honour (radixk-sim --engine model refuses them: Paje traces,
+# SimGrid options, real pixels); recorded SMPI runs with them are left out
+MODEL_REFUSES = ("trace", "cfg")
+
+
+def model_can_run(pt):
+    return not any(pt.get(o) for o in MODEL_REFUSES) and pt.get("payload", "modeled") == "modeled"
 
 
 # -- points ---------------------------------------------------------------------
@@ -706,13 +711,13 @@ def main(argv=None):
         if key in grid_keys:
             continue
         pt = recorded[key]["point"]
-        if any(pt.get(o) for o in MODEL_REFUSES):
+        if not model_can_run(pt):
             skipped += 1
             continue
         extra.append(pt)
     if skipped:
-        sys.stderr.write("--smpi-records: %d record(s) with options the model does not honour (%s) left out\n"
-                         % (skipped, ", ".join(MODEL_REFUSES)))
+        sys.stderr.write("--smpi-records: %d record(s) with options the model does not honour (%s, payload real) "
+                         "left out\n" % (skipped, ", ".join(MODEL_REFUSES)))
     # what runs: the model's side of every point first (fast), then SMPI's of
     # the grid points no recorded SMPI run covers, row by row
     run_pts = []
@@ -739,10 +744,11 @@ def main(argv=None):
             sm, source = recorded[b], recorded[b]["source"]
         mo = done.get(sweep.point_key(with_engine(p, "model")))
         entries.append((p, sm, mo, source, in_grid))
-    bad = [e for e in entries if e[2] is not None and e[2].get("engine") not in (None, "model")]
-    if bad:
-        study.fail("%d model record(s) say engine %r, not \"model\": the simulator ignored --engine model"
-                   % (len(bad), bad[0][2].get("engine")))
+    for i, eng in ((2, "model"), (1, "smpi")):
+        bad = [e for e in entries if e[i] is not None and e[i].get("engine") not in (None, eng)]
+        if bad:
+            study.fail("%d %s record(s) say engine %r: the simulator did not run the engine asked for"
+                       % (len(bad), eng, bad[0][i].get("engine")))
     pairs = make_pairs(entries)
     expected = {}
     for p in grid:

@@ -84,7 +84,7 @@ engine = opt.get("engine", "smpi")
 args = (opt["machine"], k, opt["lb"], int(opt.get("seed", 1)), float(opt["megapixels"]))
 t = model_time(*args) if engine == "model" else smpi_time(*args)
 ks = [p] if k == "auto" or k >= p else [k, p // k]
-rec = {"ok": True, "total_s": t, "ks": ks, "engine": engine, "balanced": opt["lb"] in ("on", "auto")}
+rec = {"ok": True, "total_s": t, "ks": ks, "engine": "smpi" if os.environ.get("FAKE_IGNORES_ENGINE") else engine, "balanced": opt["lb"] in ("on", "auto")}
 with open(opt["json"], "w") as f:
     f.write(json.dumps(rec) + "\n")
 '''.replace("TIMES_SOURCE", TIMES)
@@ -277,6 +277,11 @@ def part1(tmp):
     rc, text = run(base2 + ["--smpi-records", os.path.join(tmp, "nope.jsonl")], env)
     check(rc == 2 and "no such file" in text and len(calls(env["FAKE_CALLS"])) == n_before,
           "a missing --smpi-records file: one error, nothing run")
+    rc, text = run(["--sim", fake, "--out", os.path.join(tmp, "out3"), "--runs-dir", os.path.join(tmp, "runs3"),
+                    "--machines", "lens", "--procs", "8", "--k", "8", "--sizes", "4", "--workloads", "synthetic",
+                    "--lb", "off", "--seeds", "1"], dict(env, FAKE_IGNORES_ENGINE="1"))
+    check(rc == 2 and "1 model record(s) say engine 'smpi'" in text,
+          "a model record that says engine smpi stops the report (the simulator ignored --engine model)")
     rc, text = run(base2 + ["--lb", "auto"], env)
     check(rc == 2 and "--lb" in text, "--lb auto is refused for the grid (the comparison runs off and on)")
 
