@@ -21,6 +21,10 @@ when ktune has that option, else by running the same points (ktune's own
 build_points, plus "engine": "model") through the sweep runner. Target:
 < 30 min. --machines and --procs restrict that grid too.
 
+The machine files limit p (radixk-sim refuses more before it starts: intrepid 40,960 nodes of
+up to 4 ranks, jaguar 224,256 ranks): 1M ranks need a larger machine file (--machines FILE.json)
+or --sim-arg options; a refused run is recorded with its exit status and log tail.
+
 Each finished run is appended at once to <out>.jsonl (JSON lines); a rerun
 skips (machine, p) already recorded with exit status 0 (--again reruns
 them); <out>.md (a markdown table, targets PASS/FAIL, growth with p) and
@@ -183,7 +187,6 @@ def run_series(args, sim, jsonl, md):
             if r.get("mode") == "series" and r.get("rc") == 0}
     host, com = host_info(), commit_info()
     for m in args.machines:
-        cap = capacity(m)
         for p in args.procs:
             if (m, p) in done and not args.again:
                 sys.stderr.write("%s p=%d: already in %s (--again reruns it)\n" % (m, p, sweep.shown(jsonl)))
@@ -202,7 +205,7 @@ def run_series(args, sim, jsonl, md):
                    "rc": rc, "wall_s": round(wall, 3), "user_s": round(ut, 3), "sys_s": round(st, 3),
                    "peak_rss_mib": round(rss, 1), "load_before": lb, "load_after": load(),
                    "date": time.strftime("%Y-%m-%d %H:%M:%S"), "command": portable(shown_cmd),
-                   "machine_capacity": cap, "host": host}
+                   "host": host}
             rec.update(com)
             if rc == 0:
                 try:
@@ -329,8 +332,7 @@ def write_md(jsonl, md):
                 ts, tg = TARGETS[r["procs"]]
                 tgt = "< %g s, < %g GiB: %s" % (ts, tg, verdict(r["rc"] == 0 and r["wall_s"] < ts
                                                                and r["peak_rss_mib"] < tg * 1024))
-            cap = r.get("machine_capacity")
-            note = " (beyond the machine's %d ranks)" % cap if cap and r["procs"] > cap else ""
+            note = ""
             if r["rc"] != 0:
                 why = (r.get("reason") or r.get("log_tail") or "").strip().splitlines()
                 note += " exit %s%s" % (r["rc"], (": " + why[-1][:160].replace("|", "/")) if why else "")
