@@ -260,7 +260,8 @@ def k_cells(pairs, expected):
     same rounds count as the same: two targets that factor p alike run the
     same simulation), and where they differ SMPI's gap (SMPI's mean at the
     model's k / at its own, - 1). expected: {cell: (k list, seeds)} of the
-    grid; a cell is complete when every k has every seed in both engines."""
+    grid; a cell is complete when every k has every seed in both engines
+    (outside the grid: when every k candidate of p has the same seeds)."""
     by = {}
     for x in pairs:
         if not isinstance(x["k"], int):
@@ -276,7 +277,11 @@ def k_cells(pairs, expected):
         km_best = min(ksort, key=lambda k: mo[k])
         same = ks_best == km_best or (ks[ks_best] and ks[ks_best] == ks[km_best])
         exp = expected.get(cell)
-        complete = exp is not None and all(k in byk and {x["seed"] for x in byk[k]} >= set(exp[1]) for k in exp[0])
+        if exp is not None:
+            complete = all(k in byk and {x["seed"] for x in byk[k]} >= set(exp[1]) for k in exp[0])
+        else:  # recorded runs outside the grid: every k candidate of p, each with the same seeds
+            seeds = [frozenset(x["seed"] for x in xs) for xs in byk.values()]
+            complete = set(paper.k_values_for(cell[1])) <= set(byk) and len(set(seeds)) == 1
         out.append({"cell": cell, "n_k": len(byk), "smpi_k": ks_best, "model_k": km_best, "same": bool(same),
                     "smpi_best_s": sm[ks_best], "model_best_s": mo[km_best],
                     "smpi_gap": sm[km_best] / sm[ks_best] - 1.0, "model_gap": mo[ks_best] / mo[km_best] - 1.0,
@@ -558,7 +563,8 @@ def report(out, args, grid_pts, entries, pairs, cells, lbs, machines, setup):
              "over the seeds both engines ran (two targets that factor p into the same rounds count as the "
              "same). `SMPI gap`: how much slower SMPI finds the model's k than its own (the cost of trusting "
              "the model); `model gap`: the same seen from the model. Only complete cells (every k and seed of "
-             "the grid in both engines) count towards the target; the others are listed with `(incomplete)`.\n")
+             "the grid in both engines; for recorded runs outside the grid, every k candidate of p with the same "
+             "seeds) count towards the target; the others are listed with `(incomplete)`.\n")
     if cells:
         cc = [c for c in cells if c["complete"]]
         same = sum(c["same"] for c in cc)
