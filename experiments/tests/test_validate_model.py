@@ -264,6 +264,24 @@ def part1(tmp):
     check(rc == 0 and open(os.path.join(out, "report.md")).read().count("| all | 26 |") == 1,
           "--report-only redraws the same report")
 
+    # a recorded cell outside the grid with every k candidate of p (lens p = 4: k 2 and 4) counts as complete
+    rec4 = os.path.join(tmp, "p4.jsonl")
+    for k in (2, 4):
+        pt = {"machine": "lens", "procs": 4, "megapixels": 4, "k": k, "lb": "off", "seed": 1, "payload": "modeled"}
+        sweep.append_record(rec4, {"key": sweep.point_key(pt), "point": pt, "status": "ok", "wall_s": 1.0,
+                                   "records": [{"total_s": ns["smpi_time"]("lens", k, "off", 1, 4), "ks": [k]}]})
+    out4 = os.path.join(tmp, "out4")
+    rc, text = run(["--sim", fake, "--out", out4, "--runs-dir", os.path.join(tmp, "runs4"), "--machines", "lens",
+                    "--procs", "8", "--k", "8", "--sizes", "4", "--workloads", "synthetic", "--lb", "off",
+                    "--seeds", "1", "--engines", "model", "--smpi-records", rec4], env)
+    c4 = [r for r in read_csv(os.path.join(out4, "cells.csv")) if r["procs"] == "4"] if rc == 0 else []
+    sm4 = {k: ns["smpi_time"]("lens", k, "off", 1, 4) for k in (2, 4)}
+    mo4 = {k: ns["model_time"]("lens", k, "off", 1, 4) for k in (2, 4)}
+    check(len(c4) == 1 and c4[0]["complete"] == "1" and int(c4[0]["smpi_best_k"]) == min(sm4, key=sm4.get)
+          and int(c4[0]["model_best_k"]) == min(mo4, key=mo4.get),
+          "a recorded cell with every k of p counts as complete, with each engine's best k (%s)" % c4)
+    n_before = len(calls(env["FAKE_CALLS"]))
+
     # bad input: one error, exit 2, nothing run
     env2 = dict(env, FAKE_NO_ENGINE="1")
     out2 = os.path.join(tmp, "out2")
