@@ -732,7 +732,7 @@ def main(argv=None):
     if "smpi" in engines:
         run_pts += [with_engine(p, "smpi") for p in grid if bare(p) not in recorded]
     all_pts = [with_engine(p, e) for e in ENGINES for p in grid]
-    recs = study.run(run_pts, out, runs, args, weight=weight,
+    study.run(run_pts, out, runs, args, weight=weight,
                      row=lambda p: "%s %s p=%d" % (p["engine"], p["machine"], p["procs"]))
     done = {}
     for pt, rec in sweep.records_for(all_pts + [with_engine(p, "model") for p in extra],
@@ -740,7 +740,6 @@ def main(argv=None):
         r = rec["records"][0]
         done[sweep.point_key(pt)] = {"total_s": r["total_s"], "wall_s": rec.get("wall_s"), "ks": r.get("ks"),
                                      "balanced": r.get("balanced"), "engine": r.get("engine")}
-    del recs
     entries = []
     for p, in_grid in [(p, True) for p in grid] + [(p, False) for p in extra]:
         b = bare(p)
