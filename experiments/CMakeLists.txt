@@ -20,6 +20,24 @@ add_test(NAME experiments.study_errors
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tests/test_study_errors.py)
 set_tests_properties(experiments.study_errors PROPERTIES LABELS "experiments" TIMEOUT 120)
 
+# validate_model.py (issue 13, item 3): a fake radixk-sim with known times per
+# engine checks the report's numbers (errors, percentiles, best k per cell,
+# SMPI's gap, balancing decisions, PASS/FAIL), --smpi-records and the errors
+# before a run; ~5-40 s. Given a radixk-sim with --engine model as argument
+# the test also runs the real slice (lens p = 8, k 2 and 8, 4 MP, lb off/on,
+# both engines; seconds).
+add_test(NAME experiments.validate_model
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tests/test_validate_model.py)
+set_tests_properties(experiments.validate_model PROPERTIES LABELS "experiments" TIMEOUT 180)
+
+# sim/bench/engine_speed.py (issue 13, item 4): a fake radixk-sim checks the
+# records (wall, CPU, peak memory, load, commit, command), the markdown table
+# and targets, the rerun, the errors, and --table1 through the sweep runner
+# and through ktune.py --engine model. ~10-25 s.
+add_test(NAME experiments.engine_speed
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tests/test_engine_speed.py)
+set_tests_properties(experiments.engine_speed PROPERTIES LABELS "experiments" TIMEOUT 180)
+
 # Study 2 (autotune.py): a fake radixk-sim with a known optimum checks the
 # written table and the pruning; then the real radixk-sim runs --k auto with
 # the written --ktable at p = 8 and 16 on lens (~0.2 s each). ~10-20 s.
@@ -48,21 +66,3 @@ set_tests_properties(experiments.slurm PROPERTIES LABELS "experiments;slurm" TIM
 add_test(NAME experiments.loadbalance_arms
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tests/test_loadbalance_arms.py)
 set_tests_properties(experiments.loadbalance_arms PROPERTIES LABELS "experiments" TIMEOUT 60)
-
-# validate_model.py (issue 13, item 3): a fake radixk-sim with known times per
-# engine checks the report's numbers (errors, percentiles, best k per cell,
-# SMPI's gap, balancing decisions, PASS/FAIL), --smpi-records and the errors
-# before a run; ~5-40 s. Given a radixk-sim with --engine model as argument
-# the test also runs the real slice (lens p = 8, k 2 and 8, 4 MP, lb off/on,
-# both engines; seconds).
-add_test(NAME experiments.validate_model
-         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tests/test_validate_model.py)
-set_tests_properties(experiments.validate_model PROPERTIES LABELS "experiments" TIMEOUT 180)
-
-# sim/bench/engine_speed.py (issue 13, item 4): a fake radixk-sim checks the
-# records (wall, CPU, peak memory, load, commit, command), the markdown table
-# and targets, the rerun, the errors, and --table1 through the sweep runner
-# and through ktune.py --engine model. ~10-25 s.
-add_test(NAME experiments.engine_speed
-         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tests/test_engine_speed.py)
-set_tests_properties(experiments.engine_speed PROPERTIES LABELS "experiments" TIMEOUT 180)
