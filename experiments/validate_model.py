@@ -664,6 +664,9 @@ def main(argv=None):
     for e in engines:
         if e not in ENGINES:
             ap.error("--engines: unknown engine %r (smpi, model)" % e)
+    if args.payload != "modeled" and "model" in engines:
+        ap.error("--payload %s: the model engine composites indices only (--payload modeled); pass --engines smpi "
+                 "to run SMPI alone with real pixels" % args.payload)
     machines = study.parse_list(args.machines, str) if args.machines else list(
         QUICK_MACHINES if args.quick else MACHINES)
     caps = {}
@@ -733,7 +736,7 @@ def main(argv=None):
         run_pts += [with_engine(p, "smpi") for p in grid if bare(p) not in recorded]
     all_pts = [with_engine(p, e) for e in ENGINES for p in grid]
     study.run(run_pts, out, runs, args, weight=weight,
-                     row=lambda p: "%s %s p=%d" % (p["engine"], p["machine"], p["procs"]))
+              row=lambda p: "%s %s p=%d" % (p["engine"], p["machine"], p["procs"]))
     done = {}
     for pt, rec in sweep.records_for(all_pts + [with_engine(p, "model") for p in extra],
                                      os.path.join(out, "results.jsonl")):
