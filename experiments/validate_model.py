@@ -727,13 +727,17 @@ def main(argv=None):
     if skipped:
         sys.stderr.write("--smpi-records: %d record(s) with options the model does not honour (%s, payload real) "
                          "left out\n" % (skipped, ", ".join(MODEL_REFUSES)))
-    # what runs: the model's side of every point first (fast), then SMPI's of
-    # the grid points no recorded SMPI run covers, row by row
+    # what runs: the model's side of the grid first (fast), then SMPI's of the
+    # grid points no recorded SMPI run covers, row by row, then the model on
+    # the recorded points outside the grid, smallest p first (they may be
+    # large: the recorded 4,096 and 32,768-rank runs)
     run_pts = []
     if "model" in engines:
-        run_pts += [with_engine(p, "model") for p in grid + extra]
+        run_pts += [with_engine(p, "model") for p in grid]
     if "smpi" in engines:
         run_pts += [with_engine(p, "smpi") for p in grid if bare(p) not in recorded]
+    if "model" in engines:
+        run_pts += [with_engine(p, "model") for p in sorted(extra, key=lambda q: q["procs"])]
     all_pts = [with_engine(p, e) for e in ENGINES for p in grid]
     study.run(run_pts, out, runs, args, weight=weight,
               row=lambda p: "%s %s p=%d" % (p["engine"], p["machine"], p["procs"]))
