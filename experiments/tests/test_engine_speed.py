@@ -100,8 +100,16 @@ def write_exe(path, text):
 
 def main():
     with tempfile.TemporaryDirectory(prefix="engine-speed-test-") as tmp:
-        fake = os.path.join(tmp, "radixk-sim")
+        # the fake lies in a git checkout of its own: the record names that commit
+        src = os.path.join(tmp, "src")
+        os.makedirs(src)
+        fake = os.path.join(src, "radixk-sim")
         write_exe(fake, FAKE)
+        g = ["git", "-C", src, "-c", "user.name=t", "-c", "user.email=t@t"]
+        subprocess.run(g + ["init", "-q"], check=True)
+        subprocess.run(g + ["add", "radixk-sim"], check=True)
+        subprocess.run(g + ["commit", "-qm", "fake"], check=True)
+        head = subprocess.run(["git", "-C", src, "rev-parse", "HEAD"], stdout=subprocess.PIPE, text=True).stdout.strip()
         calls = os.path.join(tmp, "calls.jsonl")
         env = dict(os.environ, FAKE_CALLS=calls, FAKE_FAIL="jaguar:4096")
         out = os.path.join(tmp, "speed")
@@ -123,8 +131,8 @@ def main():
         check(big["wall_s"] >= 0.5 and big["wall_s"] > small["wall_s"],
               "wall time measured (p = 32768: %.2f s, p = 1024: %.2f s)" % (big["wall_s"], small["wall_s"]))
         check(all(len(r["load_before"]) == 3 and len(r["load_after"]) == 3 for r in recs), "load averages recorded")
-        head = subprocess.run(["git", "-C", REPO, "rev-parse", "HEAD"], stdout=subprocess.PIPE, text=True).stdout.strip()
-        check(all(r.get("commit") == head for r in recs), "the commit is recorded")
+        check(all(r.get("commit") == head and r.get("dirty") is False for r in recs),
+              "the commit of the simulator's checkout is recorded (clean)")
         check(all(r["host"].get("cores") == os.cpu_count() for r in recs), "the host's cores are recorded")
         check("--engine model --machine intrepid --procs 32768 --megapixels 64 --k auto --lb auto" in big["command"]
               and tmp not in big["command"], "the command is recorded, without the machine's folders")

@@ -82,10 +82,15 @@ def host_info():
     return info
 
 
-def commit_info():
+def commit_info(sim):
+    """The commit of the git checkout the simulator's folder lies in (its
+    build: <checkout>/build/sim/radixk-sim) and whether tracked files differ
+    from it; None when it is in no checkout."""
+    where = os.path.dirname(os.path.abspath(sim))
+
     def git(*a):
         try:
-            r = subprocess.run(["git", "-C", REPO] + list(a), stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+            r = subprocess.run(["git", "-C", where] + list(a), stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
                                text=True)
             return r.stdout.strip() if r.returncode == 0 else None
         except OSError:
@@ -185,7 +190,7 @@ def read_jsonl(path):
 def run_series(args, sim, jsonl, md):
     done = {(r.get("machine"), r.get("procs")) for r in read_jsonl(jsonl)
             if r.get("mode") == "series" and r.get("rc") == 0}
-    host, com = host_info(), commit_info()
+    host, com = host_info(), commit_info(sim)
     for m in args.machines:
         for p in args.procs:
             if (m, p) in done and not args.again:
@@ -284,7 +289,7 @@ def run_table1(args, sim, jsonl, md):
            "sim_wall_sum_s": round(sum(r.get("wall_s", 0.0) for r in recs.values()), 1),
            "machines": machines, "date": time.strftime("%Y-%m-%d %H:%M:%S"), "command": portable(shown_cmd),
            "host": host_info()}
-    rec.update(commit_info())
+    rec.update(commit_info(sim))
     sweep.append_record(jsonl, rec)
     sys.stderr.write("table1: %d ok, %d failed of %d, %.1f s\n" % (ok, failed, len(pts), wall))
     if not args.keep_runs:
@@ -314,7 +319,8 @@ def write_md(jsonl, md):
          "Written by `sim/bench/engine_speed.py` from `%s` (every run; the last of each machine and p is "
          "tabled). Peak memory: max RSS of the radixk-sim process tree (os.wait4). Wall and CPU times are of "
          "the whole radixk-sim run, one simulation at a time; the load average (1 min) before and after each "
-         "run says how busy the machine was.\n" % os.path.basename(jsonl)]
+         "run says how busy the machine was. `commit`: the git checkout the simulator lies in (its "
+         "source), `(dirty)` when its tracked files differ from that commit.\n" % os.path.basename(jsonl)]
     hosts = {json.dumps(r.get("host"), sort_keys=True) for r in recs if r.get("host")}
     for h in sorted(hosts):
         h = json.loads(h)
@@ -347,6 +353,8 @@ def write_md(jsonl, md):
         L.append("|---|---|---|---|---|")
         for m in sorted({k[0] for k in last}):
             rs = [last[k] for k in sorted(last) if k[0] == m and last[k]["rc"] == 0]
+            if len(rs) < 2:
+                L.append("| %s | | | (fewer than two successful runs) | |" % m)
             for a, b in zip(rs, rs[1:]):
                 sw, sm = slope(a, b, "wall_s"), slope(a, b, "peak_rss_mib")
                 L.append("| %s | %d | %d | %s | %s |" % (m, a["procs"], b["procs"], "%.2f" % sw if sw is not None else "-",
