@@ -660,6 +660,9 @@ def main(argv=None):
     out = args.out or os.path.join(HERE, "results", name)
     runs = args.runs_dir or os.path.join(HERE, "runs", name)
 
+    if args.engine != "smpi":  # the studies' common --engine: here both engines run, --engines says which
+        ap.error("--engine %s: this study runs both engines on the same points; use --engines model (or smpi) "
+                 "to run one side only" % args.engine)
     engines = study.parse_list(args.engines, str)
     for e in engines:
         if e not in ENGINES:

@@ -300,6 +300,8 @@ def part1(tmp):
                     "--lb", "off", "--seeds", "1"], dict(env, FAKE_IGNORES_ENGINE="1"))
     check(rc == 2 and "1 model record(s) say engine 'smpi'" in text,
           "a model record that says engine smpi stops the report (the simulator ignored --engine model)")
+    rc, text = run(base2 + ["--engine", "model"], env)
+    check(rc == 2 and "--engines model" in text, "the studies' --engine is refused here (it would relabel SMPI's points)")
     rc, text = run(base2 + ["--payload", "real"], env)
     check(rc == 2 and "indices only" in text, "--payload real with the model engine is refused")
     rc, text = run(base2 + ["--lb", "auto"], env)
