@@ -26,8 +26,13 @@ set_tests_properties(experiments.study_errors PROPERTIES LABELS "experiments" TI
 # before a run; ~5-40 s. Given a radixk-sim with --engine model as argument
 # the test also runs the real slice (lens p = 8, k 2 and 8, 4 MP, lb off/on,
 # both engines; seconds).
+if(RADIXK_BUILD_SMPI)
+  set(_validate_sim $<TARGET_FILE:radixk-sim>)
+else()
+  set(_validate_sim)
+endif()
 add_test(NAME experiments.validate_model
-         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tests/test_validate_model.py)
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tests/test_validate_model.py ${_validate_sim})
 set_tests_properties(experiments.validate_model PROPERTIES LABELS "experiments" TIMEOUT 180)
 
 # sim/bench/engine_speed.py (issue 13, item 4): a fake radixk-sim checks the
