@@ -45,19 +45,7 @@ void ModelTransport::irecv(void* buf, std::size_t cap, int src, int tag, Request
   if (tag < 0)
     throw Error("model engine: rank " + std::to_string(rank_) + " posts a receive with tag " + std::to_string(tag) +
                 " (tags must be >= 0; wildcards are not supported)");
-  auto& w = *world_;
-  const std::uint32_t id = w.alloc_req();
-  ModelWorld::Req& r = w.reqs_[id];
-  r.buf = buf;
-  r.n = cap;
-  r.posted = clock_;
-  r.owner = rank_;
-  r.peer = src;
-  r.tag = tag;
-  r.kind = ModelWorld::Kind::recv;
-  r.bytes = bytes;
-  req->id = id;
-  w.post(id, {rank_, src, tag}, false);
+  post_request(buf, cap, src, tag, req, bytes, false);
 }
 
 void ModelTransport::isend(const void* buf, std::size_t n, int dst, int tag, Request* req, Bytes bytes) {
@@ -67,19 +55,25 @@ void ModelTransport::isend(const void* buf, std::size_t n, int dst, int tag, Req
   if (tag < 0)
     throw Error("model engine: rank " + std::to_string(rank_) + " sends with tag " + std::to_string(tag) +
                 " (tags must be >= 0)");
+  post_request(const_cast<void*>(buf), n, dst, tag, req, bytes, true);
+}
+
+void ModelTransport::post_request(void* buf, std::size_t n, int peer, int tag, Request* req, Bytes bytes,
+                                  bool is_send) {
   auto& w = *world_;
   const std::uint32_t id = w.alloc_req();
   ModelWorld::Req& r = w.reqs_[id];
-  r.buf = const_cast<void*>(buf);
+  r.buf = buf;
   r.n = n;
   r.posted = clock_;
   r.owner = rank_;
-  r.peer = dst;
+  r.peer = peer;
   r.tag = tag;
-  r.kind = ModelWorld::Kind::send;
+  r.kind = is_send ? ModelWorld::Kind::send : ModelWorld::Kind::recv;
   r.bytes = bytes;
   req->id = id;
-  w.post(id, {dst, rank_, tag}, true);
+  // Channels are keyed (receiver, sender, tag).
+  w.post(id, is_send ? ModelWorld::ChanKey{peer, rank_, tag} : ModelWorld::ChanKey{rank_, peer, tag}, is_send);
 }
 
 using Awaiter = ModelTransport::Awaiter;

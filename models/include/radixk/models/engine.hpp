@@ -161,6 +161,8 @@ class ModelTransport {
   friend class ModelWorld;
   static constexpr std::uint32_t kNone = 0xffffffffu;
   ModelTransport(ModelWorld* w, int rank) : world_(w), rank_(rank) {}
+  /// irecv and isend after their checks: one request, posted for matching.
+  void post_request(void* buf, std::size_t n, int peer, int tag, Request* req, Bytes bytes, bool is_send);
   ModelWorld* world_;
   int rank_;
   bool queued_ = false;  // on the world's ready queue
