@@ -197,7 +197,7 @@ def write_csvs(out, rows, workload):
 def report(out, args, pts, rows, machines, procs, sizes, zooms, seeds):
     L = []
     vol = args.workload == "volume"
-    subset = any((args.machines, args.procs, args.sizes, args.zooms, args.seeds, args.volume))
+    subset = any((args.machines, args.procs, args.max_procs, args.sizes, args.zooms, args.seeds, args.volume))
     L.append("# Radix-k vs binary swap (study 6): %s\n" % (
         ("quick variant" + (" (options changed)" if subset else "")) if args.quick
         else ("a subset of the full grid" if subset else "full variant")))
@@ -296,6 +296,7 @@ def main(argv=None):
     ap.add_argument("--machines", help="comma list (default: all four; synthetic quick: lens, eureka, intrepid)")
     ap.add_argument("--procs", help="comma list of p for every machine (default: the paper's rows; volume quick "
                     "8..64)")
+    study.max_procs_arg(ap)
     ap.add_argument("--sizes", help="comma list of image sizes in MP (default 64; synthetic quick 4)")
     ap.add_argument("--zooms", help="comma list of zoom levels (volume: default 1.0,1.5,2.0; synthetic: default "
                     "0.5,1.0,1.5, quick 1.0,1.5)")
@@ -332,14 +333,9 @@ def main(argv=None):
     for m in machines:
         if m not in ptab:
             ap.error("unknown machine %r" % m)
-    if args.procs:
-        procs = {m: study.parse_list(args.procs) for m in machines}
-    elif args.quick and vol:
-        procs = {m: list(volume.QUICK_PROCS) for m in machines}
-    elif args.quick:
-        procs = {m: QUICK_PROCS.get(m, [8, 16, 32, 64]) for m in machines}
-    else:
-        procs = {m: sorted(ptab[m]) for m in machines}
+    procs = study.procs_of(ap, args, machines,
+                           lambda m: (volume.QUICK_PROCS if vol else QUICK_PROCS.get(m, [8, 16, 32, 64]))
+                           if args.quick else ptab[m])
     if vol:
         sizes = [num(s) for s in (study.parse_list(args.sizes, float) if args.sizes else [volume.MEGAPIXELS])]
         zooms = [float(z) for z in (study.parse_list(args.zooms, float) if args.zooms else volume.ZOOMS)]

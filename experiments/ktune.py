@@ -194,7 +194,7 @@ def heatmap(path, machines, tg, ptab, sizes_all, procs_by_machine):
 
 def report(out, args, pts, machines, procs_by_machine, sizes, seeds, kvals, cells, tg, ptab):
     L = []
-    subset = any((args.machines, args.procs, args.sizes, args.seeds, args.k))
+    subset = any((args.machines, args.procs, args.max_procs, args.sizes, args.seeds, args.k))
     L.append("# k tuning (Table 1): %s\n" % ("quick variant" + (" (options changed)" if subset else "")
                                             if args.quick else ("a subset of the full grid" if subset
                                                                 else "full variant")))
@@ -283,6 +283,7 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="small p rows only (see above)")
     ap.add_argument("--machines", help="comma list (default: all four)")
     ap.add_argument("--procs", help="comma list of p for every machine (default: the paper's rows; quick: 8,16,32)")
+    study.max_procs_arg(ap)
     ap.add_argument("--sizes", help="comma list of image sizes in MP (default 4,8,16,32)")
     ap.add_argument("--k", help="comma list of k to try (default 2,4,8,16,32,64,128)")
     ap.add_argument("--seeds", type=int, help="random placements per cell (default 5; quick 2)")
@@ -305,12 +306,7 @@ def main(argv=None):
     kvals = parse_list(args.k) if args.k else list(paper.K_VALUES)
     nseeds = args.seeds or (2 if args.quick else 5)
     seeds = list(range(1, nseeds + 1))
-    if args.procs:
-        procs_by_machine = {m: parse_list(args.procs) for m in machines}
-    elif args.quick:
-        procs_by_machine = {m: [8, 16, 32] for m in machines}
-    else:
-        procs_by_machine = {m: sorted(ptab[m]) for m in machines}
+    procs_by_machine = study.procs_of(ap, args, machines, lambda m: [8, 16, 32] if args.quick else ptab[m])
 
     pts = build_points(machines, procs_by_machine, sizes, kvals, seeds, args.payload)
     results = os.path.join(out, "results.jsonl")

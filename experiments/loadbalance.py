@@ -273,7 +273,7 @@ def write_csvs(out, rows, fits):
 
 def report(out, args, pts, rows, fits, machines, procs, sizes, zooms, seeds):
     L = []
-    subset = any((args.machines, args.procs, args.sizes, args.zooms, args.seeds))
+    subset = any((args.machines, args.procs, args.max_procs, args.sizes, args.zooms, args.seeds))
     L.append("# Load balancing (study 3): %s\n" % (
         ("quick variant" + (" (options changed)" if subset else "")) if args.quick
         else ("a subset of the full grid" if subset else "full variant")))
@@ -387,6 +387,7 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="small grid (see above)")
     ap.add_argument("--machines", help="comma list (default: all four; quick: lens, eureka, intrepid)")
     ap.add_argument("--procs", help="comma list of p for every machine (default: the paper's rows)")
+    study.max_procs_arg(ap)
     ap.add_argument("--sizes", help="comma list of image sizes in MP (default 32; quick 4)")
     ap.add_argument("--zooms", help="comma list of zoom levels (default 1.0,0.5)")
     ap.add_argument("--seeds", type=int, help="random placements per point (default 5; quick 2)")
@@ -409,12 +410,8 @@ def main(argv=None):
     for m in machines:
         if m not in ptab:
             ap.error("unknown machine %r" % m)
-    if args.procs:
-        procs = {m: study.parse_list(args.procs) for m in machines}
-    elif args.quick:
-        procs = {m: QUICK_PROCS.get(m, [8, 16, 32]) for m in machines}
-    else:
-        procs = {m: sorted(ptab[m]) for m in machines}
+    procs = study.procs_of(ap, args, machines,
+                           lambda m: QUICK_PROCS.get(m, [8, 16, 32]) if args.quick else ptab[m])
     sizes = [num(s) for s in (study.parse_list(args.sizes, float) if args.sizes else [4 if args.quick else 32])]
     zooms = [float(z) for z in (study.parse_list(args.zooms, float) if args.zooms else [1.0, 0.5])]
     seeds = list(range(1, (args.seeds or (2 if args.quick else 5)) + 1))

@@ -149,7 +149,7 @@ def write_csv(out, rows):
 
 def report(out, args, pts, rows, machines, procs, sizes, zooms):
     L = []
-    subset = any((args.machines, args.procs, args.sizes, args.zooms))
+    subset = any((args.machines, args.procs, args.max_procs, args.sizes, args.zooms))
     L.append("# Strong scaling with the volume renderer (study 5): %s\n" % (
         ("quick variant" + (" (options changed)" if subset else "")) if args.quick
         else ("a subset of the full grid" if subset else "full variant")))
@@ -208,6 +208,7 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="p <= 64 on all four machines (see above)")
     ap.add_argument("--machines", help="comma list (default: all four)")
     ap.add_argument("--procs", help="comma list of p for every machine (default: the paper's rows; quick 8..64)")
+    study.max_procs_arg(ap)
     ap.add_argument("--sizes", help="comma list of image sizes in MP (default 64)")
     ap.add_argument("--zooms", help="comma list of zoom levels (default 1.0,1.5,2.0)")
     ap.add_argument("--volume", default=volume.VOLUME,
@@ -229,12 +230,7 @@ def main(argv=None):
     for m in machines:
         if m not in ptab:
             ap.error("unknown machine %r" % m)
-    if args.procs:
-        procs = {m: study.parse_list(args.procs) for m in machines}
-    elif args.quick:
-        procs = {m: list(QUICK_PROCS) for m in machines}
-    else:
-        procs = {m: sorted(ptab[m]) for m in machines}
+    procs = study.procs_of(ap, args, machines, lambda m: QUICK_PROCS if args.quick else ptab[m])
     sizes = [num(s) for s in (study.parse_list(args.sizes, float) if args.sizes else [volume.MEGAPIXELS])]
     zooms = [float(z) for z in (study.parse_list(args.zooms, float) if args.zooms else ZOOMS)]
 

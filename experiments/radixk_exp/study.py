@@ -244,6 +244,28 @@ def failures_md(out, points):
     return L
 
 
+def max_procs_arg(ap):
+    ap.add_argument("--max-procs", type=int, metavar="P",
+                    help="only the default rows with p <= P (e.g. 512: the paper's rows to 512 on every machine)")
+
+
+def procs_of(ap, args, machines, default):
+    """{machine: [p]}: --procs for every machine, else default(machine) sorted, cut at --max-procs."""
+    cap = getattr(args, "max_procs", None)
+    if args.procs:
+        if cap is not None:
+            ap.error("--procs and --max-procs together: --procs names the rows itself; drop one of them")
+        return {m: parse_list(args.procs) for m in machines}
+    procs = {m: sorted(default(m)) for m in machines}
+    if cap is None:
+        return procs
+    cut = {m: [p for p in ps if p <= cap] for m, ps in procs.items()}
+    empty = ["%s (smallest row %d)" % (m, procs[m][0]) for m in machines if not cut[m] and procs[m]]
+    if empty:
+        ap.error("--max-procs %d leaves no row for %s; give a larger P" % (cap, ", ".join(empty)))
+    return cut
+
+
 ENGINES = ("smpi", "model")
 
 

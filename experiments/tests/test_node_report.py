@@ -72,12 +72,16 @@ def main():
             write(folder, "loadbalance", [(p, {"total_s": 0.010 if p["lb"] == "off" else on, "ks": [8],
                                                "L": None if p["lb"] == "off" else 0.7, "balanced": p["lb"] == "on"})
                                           for p in lb])
-        # study 5: eureka, zoom 1, p = 8, 16: best p 8 before, 16 after
+        # study 5: eureka, zoom 1, p = 8, 16: best p 8 before, 16 after. The after records are the model
+        # engine's (strongscale-model/, points with engine = model) for both p, SMPI's for p = 8 only: the
+        # model's side has more in common with before, so auto takes it
         ss = strongscale.build_points(["eureka"], {"eureka": [8, 16]}, [64], [1.0], 256, "modeled")
-        for folder, t16 in ((before, 0.03), (after, 0.01)):
-            write(folder, "strongscale", [(p, {"total_s": 0.02 if p["procs"] == 8 else t16, "ks": [p["procs"]],
-                                               "overlap_O": 0.3, "compression_ratio": 2.0, "bytes_sent": 1,
-                                               "messages": 1}) for p in ss])
+        for folder, name, pts5, t16 in ((before, "strongscale", ss, 0.03),
+                                        (after, "strongscale-model", [dict(p, engine="model") for p in ss], 0.01),
+                                        (after, "strongscale", [p for p in ss if p["procs"] == 8], None)):
+            write(folder, name, [(p, {"total_s": 0.02 if p["procs"] == 8 else t16, "ks": [p["procs"]],
+                                      "overlap_O": 0.3, "compression_ratio": 2.0, "bytes_sent": 1,
+                                      "messages": 1}) for p in pts5])
         # study 6: jaguar p = 8: Radix-k slower before (factor 0.5), faster after (2.0)
         bs = bswap.build_volume_points(["jaguar"], {"jaguar": [8]}, [64], [1.0], 256, "modeled", "auto")
         for folder, rk in ((before, 0.02), (after, 0.005)):
@@ -96,7 +100,7 @@ def main():
         with open(out) as f:
             page = f.read()
         # same total_s: intrepid's 28 and lens's 4 MP ones (6 at p = 8, 6 at p = 16 without k = 16)
-        check("| ktune | 56 | 59 | 54 | 40 | 2026-12-15T12:00:00 and 2026-12-15T12:00:00 |" in page,
+        check("| ktune | smpi | 56 | 59 | 54 | 40 | 2026-12-15T12:00:00 and 2026-12-15T12:00:00 |" in page,
               "the header counts the records of each side, those in both and those whose time did not change", page)
         check("**7** (seeds per cell: 2" in page and "1 more cell(s)" in page,
               "study 1: 7 cells compared; the cell missing a k after is left out and counted", page)
@@ -116,6 +120,16 @@ def main():
         check("| eureka | 1 | 8-16 | 20.00 | 20.00 | 8 | 16 |" in page, "study 5: best p 8 -> 16", page)
         check("| jaguar | 3 | 0 | 3 |" not in page and "| jaguar | 1 | 0 | 1 | 0.500 | 2.000 |" in page,
               "study 6: Radix-k faster 0 -> 1 of 1, factor 0.5 -> 2", page)
+        check("| strongscale | model | 2 | 2 | 2 | 1 |" in page,
+              "study 5 after: the model engine's records (2 in common with before, SMPI's 1), keyed without engine",
+              page)
+        out2 = os.path.join(tmp, "page-smpi.md")
+        check(node_report.main(["--before", before, "--after", after, "--out", out2, "--after-engine", "smpi",
+                                "--studies", "strongscale"]) == 0, "--after-engine smpi: written")
+        with open(out2) as f:
+            page2 = f.read()
+        check("| strongscale | smpi | 2 | 1 | 1 | 1 |" in page2, "--after-engine smpi takes strongscale/ (1 in common)",
+              page2)
         check("| lens | 4 | off | 25.00 | 50.00 | 2.00 | 0.050 | 0.400 |" in page, "study 4: times and O side by side",
               page)
         check(tmp not in page, "the page names no absolute path")
