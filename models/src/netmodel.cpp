@@ -32,16 +32,33 @@ std::uint32_t NetTopology::intern(const rp::RouteLink& link) {
   return it->second;
 }
 
-NetRoute NetTopology::route(int rank_a, int rank_b) {
-  NetRoute r;
-  const auto path = rp::expected_route(machine_, alloc_, alloc_.node_of_rank(rank_a), alloc_.node_of_rank(rank_b));
-  r.links.reserve(path.size());
-  for (const auto& l : path) {
+std::uint32_t NetTopology::route_id(int rank_a, int rank_b) {
+  const int na = alloc_.node_of_rank(rank_a), nb = alloc_.node_of_rank(rank_b);
+  const std::uint64_t key = (static_cast<std::uint64_t>(static_cast<std::uint32_t>(na)) << 32) |
+                            static_cast<std::uint32_t>(nb);
+  auto [it, added] = route_of_pair_.try_emplace(key, static_cast<std::uint32_t>(routes_.size()));
+  if (!added) return it->second;
+  if (routes_.size() >= std::numeric_limits<std::uint32_t>::max())
+    throw std::length_error("network model: too many routes (at most 2^32 - 1)");
+  RouteInfo r;
+  r.link_begin = static_cast<std::uint32_t>(route_links_.size());
+  for (const auto& l : rp::expected_route(machine_, alloc_, na, nb)) {
     r.latency += l.latency;
     if (!l.in_solver) continue;  // a NIC that cannot bind: latency only, as in the platform
-    r.links.push_back(intern(l));
+    route_links_.push_back(intern(l));
     if (r.bound < 0 || l.bandwidth < r.bound) r.bound = l.bandwidth;
   }
+  r.link_count = static_cast<std::uint32_t>(route_links_.size()) - r.link_begin;
+  routes_.push_back(r);
+  return it->second;
+}
+
+NetRoute NetTopology::route(int rank_a, int rank_b) {
+  const RouteInfo& info = routes_[route_id(rank_a, rank_b)];
+  NetRoute r;
+  r.links.assign(route_links_.begin() + info.link_begin, route_links_.begin() + info.link_begin + info.link_count);
+  r.latency = info.latency;
+  r.bound = info.bound;
   return r;
 }
 
@@ -83,40 +100,53 @@ std::size_t NetSim::post(int src, int dst, double bytes, double start) {
                                 " s, before the simulation's current time " + std::to_string(now_) + " s");
   if (flows_.size() >= std::numeric_limits<std::uint32_t>::max())
     throw std::length_error("network model: too many messages (at most 2^32 - 1)");
-  const NetRoute r = topo_.route(src, dst);
+  const std::uint32_t route = topo_.route_id(src, dst);
+  const RouteClass& rc = route_class(route);
   const auto& links = topo_.links();
   for (std::size_t l = residual_.size(); l < links.size(); ++l) residual_.push_back(links[l].bandwidth);
   wsum_.resize(links.size(), 0.0);
   Flow f;
-  f.link_begin = static_cast<std::uint32_t>(flow_links_.size());
-  f.link_count = static_cast<std::uint32_t>(r.links.size());
-  flow_links_.insert(flow_links_.end(), r.links.begin(), r.links.end());
+  f.route = route;
   f.remaining = bytes + opt_.envelope_bytes;
+  f.activate = std::max(start, now_) + topo_.route_info(route).latency;
+  const auto id = static_cast<std::uint32_t>(flows_.size());
+  if (opt_.component_resolve) {
+    f.pos_begin = static_cast<std::uint32_t>(flow_pos_.size());
+    flow_pos_.resize(flow_pos_.size() + rc.link_count, 0);
+    comp_.push_back(kNone);
+    if (link_flows_.size() < links.size()) link_flows_.resize(links.size());
+  }
+  flows_.push_back(f);
+  push_start({f.activate, id, 0});
+  ++stats_.flows;
+  return id;
+}
+
+const NetSim::RouteClass& NetSim::route_class(std::uint32_t route) {
+  if (routes_.size() <= route) routes_.resize(topo_.route_count());
+  RouteClass& rc = routes_[route];
+  if (rc.known) return rc;
+  const NetTopology::RouteInfo& r = topo_.route_info(route);
+  const auto& links = topo_.links();
+  rc.link_begin = r.link_begin;
+  rc.link_count = r.link_count;
   // CM02: the sharing penalty is the route latency (weight-S = 0); a flow without latency keeps
   // SimGrid's initial penalty of 1.
-  f.weight = r.latency > 0 ? 1.0 / r.latency : 1.0;
-  f.bound = r.bound;
+  rc.weight = r.latency > 0 ? 1.0 / r.latency : 1.0;
+  rc.bound = r.bound;
   if (r.latency > 0 && opt_.tcp_gamma > 0) {
     const double gamma = opt_.tcp_gamma / (2 * r.latency);
-    f.bound = f.bound < 0 ? gamma : std::min(f.bound, gamma);
+    rc.bound = rc.bound < 0 ? gamma : std::min(rc.bound, gamma);
   }
   // The bound can only bind below every shared link of the route (a shared link alone gives a
   // flow at most its bandwidth already); otherwise the solve need not track it.
   double shared_min = kInf;
-  for (const std::uint32_t l : r.links)
-    if (!links[l].fatpipe) shared_min = std::min(shared_min, links[l].bandwidth);
-  f.bound_matters = f.bound > 0 && f.bound < shared_min;
-  f.activate = std::max(start, now_) + r.latency;
-  const auto id = static_cast<std::uint32_t>(flows_.size());
-  flows_.push_back(f);
-  if (opt_.component_resolve) {
-    flow_pos_.resize(flow_links_.size(), 0);
-    comp_.push_back(kNone);
-    if (link_flows_.size() < links.size()) link_flows_.resize(links.size());
-  }
-  push_start({f.activate, id, 0});
-  ++stats_.flows;
-  return id;
+  const std::uint32_t* rl = topo_.route_links().data() + r.link_begin;
+  for (std::uint32_t i = 0; i < r.link_count; ++i)
+    if (!links[rl[i]].fatpipe) shared_min = std::min(shared_min, links[rl[i]].bandwidth);
+  rc.bound_matters = rc.bound > 0 && rc.bound < shared_min;
+  rc.known = true;
+  return rc;
 }
 
 void NetSim::advance(Flow& fl) const {
@@ -132,24 +162,26 @@ void NetSim::schedule_end(std::uint32_t f) {
 void NetSim::provisional(std::uint32_t f) {
   Flow& fl = flows_[f];
   const auto& links = topo_.links();
-  double rate = fl.bound > 0 ? fl.bound : kInf;
-  for (std::uint32_t i = 0; i < fl.link_count; ++i) {
-    const std::uint32_t l = flow_links_[fl.link_begin + i];
+  const RouteClass& rc = routes_[fl.route];
+  const std::uint32_t* rl = links_of(fl);
+  double rate = rc.bound > 0 ? rc.bound : kInf;
+  for (std::uint32_t i = 0; i < rc.link_count; ++i) {
+    const std::uint32_t l = rl[i];
     // What the link has left, or if more its weighted fair share among the flows on it now
     // (bandwidth x weight / sum of their weights); its other flows keep their rates until
     // the next solve, so a link may carry up to that share more than its bandwidth meanwhile.
-    const double share = std::max(residual_[l], links[l].bandwidth * fl.weight / std::max(wsum_[l], fl.weight));
+    const double share = std::max(residual_[l], links[l].bandwidth * rc.weight / std::max(wsum_[l], rc.weight));
     rate = std::min(rate, links[l].fatpipe ? links[l].bandwidth : share);
   }
-  if (!(rate > 1e-9 * (fl.bound > 0 ? fl.bound : 1.0))) {
+  if (!(rate > 1e-9 * (rc.bound > 0 ? rc.bound : 1.0))) {
     fl.rate = 0;  // nothing left on a link: waits for the next solve
     stalled_ = true;
     ++stats_.stalled_starts;
     return;
   }
   fl.rate = rate;
-  for (std::uint32_t i = 0; i < fl.link_count; ++i) {
-    const std::uint32_t l = flow_links_[fl.link_begin + i];
+  for (std::uint32_t i = 0; i < rc.link_count; ++i) {
+    const std::uint32_t l = rl[i];
     if (!links[l].fatpipe) residual_[l] = std::max(residual_[l] - rate, 0.0);
   }
   schedule_end(f);
@@ -170,22 +202,43 @@ void NetSim::solve(const std::vector<std::uint32_t>& set, bool full) {
   for (std::size_t l = residual_.size(); l < nl; ++l) residual_.push_back(links[l].bandwidth);
   const std::size_t n = set.size();
 
-  // Flows: weight, bound and their links (local numbers), in active order.
-  sf_weight_.resize(n);
-  sf_bound_.resize(n);
-  sf_rate_.assign(n, 0.0);
-  sf_fixed_.assign(n, 0);
-  sf_off_.resize(n + 1);
-  sf_links_.clear();
-  sl_global_.clear();
+  // Route classes: the active flows grouped by route, in order of first appearance (a class's
+  // flows share links, weight and bound, so progressive filling gives them one rate: the solve
+  // fixes a class at once, its weight counted once per flow on shared links). Their links get
+  // local numbers so that the solve's arrays are dense.
+  if (class_of_route_.size() < routes_.size()) class_of_route_.resize(routes_.size(), kNone);
+  flow_class_.resize(n);
+  sf_route_.clear();
+  sf_count_.clear();
   for (std::size_t i = 0; i < n; ++i) {
     Flow& fl = flows_[set[i]];
     advance(fl);
-    sf_weight_[i] = fl.weight;
-    sf_bound_[i] = fl.bound_matters ? fl.bound : -1;
-    sf_off_[i] = static_cast<std::uint32_t>(sf_links_.size());
-    for (std::uint32_t j = 0; j < fl.link_count; ++j) {
-      const std::uint32_t g = flow_links_[fl.link_begin + j];
+    std::uint32_t& c = class_of_route_[fl.route];
+    if (c == kNone) {
+      c = static_cast<std::uint32_t>(sf_route_.size());
+      sf_route_.push_back(fl.route);
+      sf_count_.push_back(0);
+    }
+    sf_count_[c] += 1;
+    flow_class_[i] = c;
+  }
+  const std::size_t nc = sf_route_.size();
+  sf_weight_.resize(nc);
+  sf_bound_.resize(nc);
+  sf_rate_.assign(nc, 0.0);
+  sf_fixed_.assign(nc, 0);
+  sf_off_.resize(nc + 1);
+  sf_links_.clear();
+  sl_global_.clear();
+  const std::uint32_t* all_links = topo_.route_links().data();
+  for (std::size_t c = 0; c < nc; ++c) {
+    const RouteClass& rc = routes_[sf_route_[c]];
+    class_of_route_[sf_route_[c]] = kNone;
+    sf_weight_[c] = rc.weight;
+    sf_bound_[c] = rc.bound_matters ? rc.bound : -1;
+    sf_off_[c] = static_cast<std::uint32_t>(sf_links_.size());
+    for (std::uint32_t j = 0; j < rc.link_count; ++j) {
+      const std::uint32_t g = all_links[rc.link_begin + j];
       std::uint32_t& loc = local_of_[g];
       if (loc == kNone) {
         loc = static_cast<std::uint32_t>(sl_global_.size());
@@ -194,10 +247,11 @@ void NetSim::solve(const std::vector<std::uint32_t>& set, bool full) {
       sf_links_.push_back(loc);
     }
   }
-  sf_off_[n] = static_cast<std::uint32_t>(sf_links_.size());
+  sf_off_[nc] = static_cast<std::uint32_t>(sf_links_.size());
+  stats_.solved_flows += n;
   stats_.solved_flow_entries += sf_links_.size();
   const std::size_t m = sl_global_.size();
-  // Links: state and their flows (CSR by link).
+  // Links: state and their classes (CSR by link).
   sl_.assign(m, LinkState{});
   for (const std::uint32_t l : sf_links_) ++sl_[l].unfixed;
   std::uint32_t pos = 0;
@@ -206,7 +260,7 @@ void NetSim::solve(const std::vector<std::uint32_t>& set, bool full) {
     pos += L.unfixed;
   }
   sl_flows_.resize(pos);
-  for (std::uint32_t i = 0; i < n; ++i)
+  for (std::uint32_t i = 0; i < nc; ++i)
     for (std::uint32_t j = sf_off_[i]; j < sf_off_[i + 1]; ++j) sl_flows_[sl_[sf_links_[j]].fill++] = i;
   struct Key {
     double level;
@@ -228,7 +282,7 @@ void NetSim::solve(const std::vector<std::uint32_t>& set, bool full) {
       L.next = L.off;
       L.usage = sf_weight_[*b];
     } else {
-      for (auto* q = b; q != e; ++q) L.usage += sf_weight_[*q];
+      for (auto* q = b; q != e; ++q) L.usage += sf_weight_[*q] * sf_count_[*q];
     }
     if (L.usage > 0) heap.push_back({key_of(L), l, L.stamp});
   }
@@ -241,7 +295,7 @@ void NetSim::solve(const std::vector<std::uint32_t>& set, bool full) {
   };
   // Bounded flows in the order their bound is reached.
   std::vector<std::pair<double, std::uint32_t>> bounded;
-  for (std::uint32_t i = 0; i < n; ++i)
+  for (std::uint32_t i = 0; i < nc; ++i)
     if (sf_bound_[i] > 0) bounded.emplace_back(sf_bound_[i] / sf_weight_[i], i);
   std::sort(bounded.begin(), bounded.end());
   std::size_t next_bound = 0;
@@ -249,7 +303,7 @@ void NetSim::solve(const std::vector<std::uint32_t>& set, bool full) {
   auto fix = [&](std::uint32_t i, double rate) {
     sf_rate_[i] = rate;
     sf_fixed_[i] = 1;
-    const double w = sf_weight_[i];
+    const double w = sf_weight_[i] * sf_count_[i], total = rate * sf_count_[i];
     for (std::uint32_t j = sf_off_[i]; j < sf_off_[i + 1]; ++j) {
       LinkState& L = sl_[sf_links_[j]];
       --L.unfixed;
@@ -257,12 +311,12 @@ void NetSim::solve(const std::vector<std::uint32_t>& set, bool full) {
         while (L.next < L.fill && sf_fixed_[sl_flows_[L.next]]) ++L.next;
         L.usage = L.next < L.fill ? sf_weight_[sl_flows_[L.next]] : 0;
       } else {
-        L.remaining -= rate;
+        L.remaining -= total;
         L.usage -= w;
         if (L.unfixed > 0 && L.usage <= 1e-9 * w) {  // rounding: recount exactly
           L.usage = 0;
           for (std::uint32_t q = L.off; q < L.fill; ++q)
-            if (!sf_fixed_[sl_flows_[q]]) L.usage += sf_weight_[sl_flows_[q]];
+            if (!sf_fixed_[sl_flows_[q]]) L.usage += sf_weight_[sl_flows_[q]] * sf_count_[sl_flows_[q]];
         }
       }
       // A link's level (remaining / usage) only rises as flows are fixed below it, so its entry
@@ -309,7 +363,7 @@ void NetSim::solve(const std::vector<std::uint32_t>& set, bool full) {
   if (full) ends_.clear();
   for (std::size_t i = 0; i < n; ++i) {
     Flow& fl = flows_[set[i]];
-    fl.rate = sf_rate_[i];
+    fl.rate = sf_rate_[flow_class_[i]];
     ++fl.version;
     if (fl.rate > 0) ends_.push_back({now_ + std::max(fl.remaining, 0.0) / fl.rate, set[i], fl.version});
     if (!full && fl.rate > 0) std::push_heap(ends_.begin(), ends_.end(), std::greater<>());
@@ -330,14 +384,14 @@ void NetSim::solve(const std::vector<std::uint32_t>& set, bool full) {
       while (parent[x] != x) x = parent[x] = parent[parent[x]];
       return x;
     };
-    for (std::uint32_t i = 0; i < n; ++i)
-      for (std::uint32_t j = sf_off_[i] + 1; j < sf_off_[i + 1]; ++j) {
-        const std::uint32_t a = find(sf_links_[sf_off_[i]]), b = find(sf_links_[j]);
+    for (std::uint32_t c = 0; c < nc; ++c)
+      for (std::uint32_t j = sf_off_[c] + 1; j < sf_off_[c + 1]; ++j) {
+        const std::uint32_t a = find(sf_links_[sf_off_[c]]), b = find(sf_links_[j]);
         if (a != b) parent[a] = b;
       }
     std::vector<std::uint32_t> id_of(m, kNone);
     for (std::uint32_t i = 0; i < n; ++i) {
-      const std::uint32_t r = find(sf_links_[sf_off_[i]]);
+      const std::uint32_t r = find(sf_links_[sf_off_[flow_class_[i]]]);
       if (id_of[r] == kNone) {
         id_of[r] = static_cast<std::uint32_t>(comp_size_.size());
         comp_size_.push_back(0);
@@ -360,7 +414,7 @@ void NetSim::note_change(std::uint32_t f, std::uint32_t c) {
   if (c == kNone || c >= comp_size_.size()) return;
   ++comp_changes_[c];
   const Flow& fl = flows_[f];
-  for (std::uint32_t i = 0; i < fl.link_count; ++i) comp_seeds_[c].push_back(flow_links_[fl.link_begin + i]);
+  for (std::uint32_t i = 0; i < hops_of(fl); ++i) comp_seeds_[c].push_back(links_of(fl)[i]);
   if (!comp_queued_[c] &&
       static_cast<double>(comp_changes_[c]) >= opt_.resolve_fraction * static_cast<double>(comp_size_[c])) {
     comp_queued_[c] = 1;
@@ -394,8 +448,8 @@ void NetSim::solve_components() {
         mark_flow_[f] = mark_;
         set.push_back(f);
         const Flow& fl = flows_[f];
-        for (std::uint32_t i = 0; i < fl.link_count; ++i) {
-          const std::uint32_t g = flow_links_[fl.link_begin + i];
+        for (std::uint32_t i = 0; i < hops_of(fl); ++i) {
+          const std::uint32_t g = links_of(fl)[i];
           if (mark_link_[g] != mark_) {
             mark_link_[g] = mark_;
             frontier.push_back(g);
@@ -440,20 +494,20 @@ bool NetSim::step(std::vector<Completion>& done) {
       const std::uint32_t f = pop_start().flow;
       Flow& fl = flows_[f];
       fl.updated = now_;
-      if (fl.link_count == 0) {  // nothing in the solver on its route: done once the latency is paid
+      if (hops_of(fl) == 0) {  // nothing in the solver on its route: done once the latency is paid
         fl.state = State::Done;
         done.push_back({f, now_});
         continue;
       }
       fl.state = State::Active;
-      for (std::uint32_t i = 0; i < fl.link_count; ++i) wsum_[flow_links_[fl.link_begin + i]] += fl.weight;
+      for (std::uint32_t i = 0; i < hops_of(fl); ++i) wsum_[links_of(fl)[i]] += weight_of(fl);
       fl.active_index = static_cast<std::uint32_t>(active_.size());
       active_.push_back(f);
       started.push_back(f);
       if (opt_.component_resolve) {
         comp_[f] = kNone;
-        for (std::uint32_t i = 0; i < fl.link_count; ++i) {
-          const std::uint32_t l = flow_links_[fl.link_begin + i];
+        for (std::uint32_t i = 0; i < hops_of(fl); ++i) {
+          const std::uint32_t l = links_of(fl)[i];
           auto& on = link_flows_[l];
           if (!on.empty()) {
             const std::uint32_t c = comp_[on.front()];
@@ -467,7 +521,7 @@ bool NetSim::step(std::vector<Completion>& done) {
               }
             }
           }
-          flow_pos_[fl.link_begin + i] = static_cast<std::uint32_t>(on.size());
+          flow_pos_[fl.pos_begin + i] = static_cast<std::uint32_t>(on.size());
           on.push_back(f);
         }
       }
@@ -479,23 +533,23 @@ bool NetSim::step(std::vector<Completion>& done) {
       Flow& fl = flows_[e.flow];
       if (fl.state != State::Active || fl.version != e.version) continue;
       fl.state = State::Done;
-      for (std::uint32_t i = 0; i < fl.link_count; ++i) {
-        const std::uint32_t l = flow_links_[fl.link_begin + i];
-        wsum_[l] = active_.size() > 1 ? wsum_[l] - fl.weight : 0.0;
+      for (std::uint32_t i = 0; i < hops_of(fl); ++i) {
+        const std::uint32_t l = links_of(fl)[i];
+        wsum_[l] = active_.size() > 1 ? wsum_[l] - weight_of(fl) : 0.0;
         if (!links[l].fatpipe && l < residual_.size())
           residual_[l] = std::min(residual_[l] + fl.rate, links[l].bandwidth);
       }
       if (opt_.component_resolve) {
-        for (std::uint32_t i = 0; i < fl.link_count; ++i) {
-          const std::uint32_t l = flow_links_[fl.link_begin + i];
+        for (std::uint32_t i = 0; i < hops_of(fl); ++i) {
+          const std::uint32_t l = links_of(fl)[i];
           auto& on = link_flows_[l];
-          const std::uint32_t at = flow_pos_[fl.link_begin + i], moved = on.back();
+          const std::uint32_t at = flow_pos_[fl.pos_begin + i], moved = on.back();
           on[at] = moved;
           on.pop_back();
           if (moved != e.flow) {
             const Flow& mf = flows_[moved];
-            for (std::uint32_t j = 0; j < mf.link_count; ++j)
-              if (flow_links_[mf.link_begin + j] == l) flow_pos_[mf.link_begin + j] = at;
+            for (std::uint32_t j = 0; j < hops_of(mf); ++j)
+              if (links_of(mf)[j] == l) flow_pos_[mf.pos_begin + j] = at;
           }
         }
         note_change(e.flow, comp_[e.flow]);

@@ -102,6 +102,28 @@ TEST(NetModel, MaxMinWithABottleneck) {
   for (int i : {0, 2, 3}) EXPECT_NEAR(t[static_cast<std::size_t>(i)], 2e-6 + sz / (c / 3), 1e-12) << i;
 }
 
+TEST(NetModel, FlowsOfOneRouteAreSolvedAsOneClassButShareAsMany) {
+  const rp::Machine m = mesh4();
+  const rp::Allocation a = rp::allocate(m, 4);
+  rm::NetTopology topo(m, a);
+  const double s = 2e6, sz = s + kEnvelope, c = 425e6;
+  // Three flows 0 -> 2 (one route: links 01, 12) and one 1 -> 2 (12): link 12 carries four equal
+  // weights, so each flow gets c/4 (a class counted once would give c/2).
+  rm::NetSim sim(topo, exact());
+  for (int i = 0; i < 3; ++i) sim.post(0, 2, s, 0);
+  sim.post(1, 2, s, 0);
+  std::vector<rm::NetSim::Completion> done, all;
+  while (sim.step(done)) all.insert(all.end(), done.begin(), done.end());
+  ASSERT_EQ(all.size(), 4u);
+  for (const auto& d : all) EXPECT_NEAR(d.time, 2e-6 + sz / (c / 4), 1e-12) << d.flow;
+  EXPECT_EQ(topo.route_id(0, 2), topo.route_id(0, 2));
+  EXPECT_NE(topo.route_id(0, 2), topo.route_id(1, 2));
+  // One solve of 4 flows in 2 classes: 2 + 1 link entries, not 3 x 2 + 1.
+  EXPECT_EQ(sim.stats().solves, 1u);
+  EXPECT_EQ(sim.stats().solved_flows, 4u);
+  EXPECT_EQ(sim.stats().solved_flow_entries, 3u);
+}
+
 TEST(NetModel, SharesAfterAFlowEndsAreReSolved) {
   const rp::Machine m = mesh4();
   const rp::Allocation a = rp::allocate(m, 4);

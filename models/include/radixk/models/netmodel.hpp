@@ -52,9 +52,17 @@ struct NetRoute {
 };
 
 /// The links of one machine and allocation, and the routes between ranks (from
-/// platforms::expected_route: torus, mesh and flat networks).
+/// platforms::expected_route: torus, mesh and flat networks). Routes are computed once per
+/// (source node, destination node) and numbered: every message between the same two nodes has
+/// the same route, so the solver treats them as one class (netmodel.cpp, NetSim::solve).
 class NetTopology {
 public:
+  /// A numbered route: its links are route_links()[link_begin, link_begin + link_count).
+  struct RouteInfo {
+    std::uint32_t link_begin = 0, link_count = 0;
+    double latency = 0;  ///< s, every link of the route
+    double bound = -1;   ///< B/s, the slowest solver link of the route (-1: none)
+  };
   /// Throws platforms::MachineError for a topology whose routes are SimGrid's own (fat tree,
   /// dragonfly): use --engine smpi for those.
   NetTopology(const platforms::Machine& machine, const platforms::Allocation& alloc);
@@ -62,6 +70,11 @@ public:
   const platforms::Allocation& allocation() const { return alloc_; }
   /// The route from rank a to rank b (links interned on first use).
   NetRoute route(int rank_a, int rank_b);
+  /// The number of the route from rank a to rank b (computed on first use of its node pair).
+  std::uint32_t route_id(int rank_a, int rank_b);
+  const RouteInfo& route_info(std::uint32_t id) const { return routes_[id]; }
+  std::size_t route_count() const { return routes_.size(); }
+  const std::vector<std::uint32_t>& route_links() const { return route_links_; }
   const std::vector<NetLink>& links() const { return links_; }
 
 private:
@@ -70,6 +83,9 @@ private:
   platforms::Allocation alloc_;
   std::vector<NetLink> links_;
   std::unordered_map<std::string, std::uint32_t> ids_;
+  std::vector<RouteInfo> routes_;
+  std::vector<std::uint32_t> route_links_;
+  std::unordered_map<std::uint64_t, std::uint32_t> route_of_pair_;  // (node a << 32 | node b) -> id
 };
 
 struct NetModelOptions {
@@ -95,7 +111,8 @@ struct NetModelOptions {
 struct NetModelStats {
   std::size_t flows = 0;
   std::size_t solves = 0;
-  std::size_t solved_flow_entries = 0;  ///< sum over solves of (active flows x hops)
+  std::size_t solved_flows = 0;         ///< sum over solves of the active flows solved
+  std::size_t solved_flow_entries = 0;  ///< sum over solves of (route classes x hops): the solver's work
   std::size_t event_batches = 0;
   std::size_t stalled_starts = 0;  ///< flows that started between solves with nothing left on a link
   std::size_t local_solves = 0;    ///< of them, solves of one component (component_resolve)
@@ -130,17 +147,23 @@ public:
 
 private:
   enum class State : std::uint8_t { Waiting, Active, Done };
+  /// What the solver needs of a route (the same for every flow on it).
+  struct RouteClass {
+    std::uint32_t link_begin = 0, link_count = 0;  ///< in topology.route_links()
+    double weight = 1;  ///< 1 / penalty (CM02: penalty = route latency)
+    double bound = -1;
+    bool bound_matters = false;
+    bool known = false;
+  };
   struct Flow {
-    std::uint32_t link_begin = 0, link_count = 0;
+    std::uint32_t route = 0;  ///< NetTopology route id
+    std::uint32_t version = 0;
+    std::uint32_t active_index = 0;
+    std::uint32_t pos_begin = 0;  ///< component_resolve: its entries in flow_pos_
     double remaining = 0;  ///< bytes
     double rate = 0;       ///< B/s
     double updated = 0;    ///< time `remaining` refers to
-    double weight = 1;     ///< 1 / penalty (CM02: penalty = route latency)
-    double bound = -1;
-    bool bound_matters = false;
     double activate = 0;  ///< start + latency
-    std::uint32_t version = 0;
-    std::uint32_t active_index = 0;
     State state = State::Waiting;
   };
   struct Event {
@@ -149,6 +172,10 @@ private:
     std::uint32_t version;
     bool operator>(const Event& o) const { return time > o.time || (time == o.time && flow > o.flow); }
   };
+  const RouteClass& route_class(std::uint32_t route);
+  const std::uint32_t* links_of(const Flow& fl) const { return topo_.route_links().data() + routes_[fl.route].link_begin; }
+  std::uint32_t hops_of(const Flow& fl) const { return routes_[fl.route].link_count; }
+  double weight_of(const Flow& fl) const { return routes_[fl.route].weight; }
   void solve(const std::vector<std::uint32_t>& set, bool full);
   void note_change(std::uint32_t flow, std::uint32_t comp);
   void solve_components();
@@ -165,7 +192,7 @@ private:
   double eps_ = 0;
   double now_ = 0;
   std::vector<Flow> flows_;
-  std::vector<std::uint32_t> flow_links_;
+  std::vector<RouteClass> routes_;  // by route id
   std::vector<std::uint32_t> active_;
   std::vector<Event> starts_, ends_;  // min-heaps
   std::vector<double> residual_;      // per link: bandwidth left since the last solve
@@ -178,9 +205,12 @@ private:
     std::uint32_t unfixed = 0, off = 0, fill = 0, stamp = 0, next = 0;
     bool fatpipe = false;
   };
-  std::vector<double> sf_weight_, sf_bound_, sf_rate_;
+  // The solve works on route classes (active flows with the same route: same links, weight and
+  // bound, so the same max-min rate): sf_* are per class, sf_count_ its flows.
+  std::vector<double> sf_weight_, sf_bound_, sf_rate_, sf_count_;
   std::vector<char> sf_fixed_;
-  std::vector<std::uint32_t> sf_off_, sf_links_, sl_global_, sl_flows_, local_of_;
+  std::vector<std::uint32_t> sf_off_, sf_links_, sl_global_, sl_flows_, local_of_, class_of_route_, sf_route_,
+      flow_class_;
   std::vector<LinkState> sl_;
   std::vector<double> wsum_;  // per link: sum of the weights of its active flows
   // component_resolve: active flows per link, components of the last solves, BFS marks.
