@@ -173,7 +173,7 @@ void make_inputs(const FrameOptions& opt, const ImageSize& size, int p, ModelInp
 }
 
 template <class F>
-int run_frames(const ParsedRun& pr, models::NetTopology& topo, int p) {
+int run_frames(const ParsedRun& pr, models::NetTopology& topo, int p, const std::string& stats_path) {
   const FrameOptions& opt = pr.opt;
   const ImageSize& size = pr.setup.size;
   ModelInputs<F> in;
@@ -183,11 +183,12 @@ int run_frames(const ParsedRun& pr, models::NetTopology& topo, int p) {
   const double gen_s =
       pr.setup.charging ? pr.setup.cfg.costs.encode_seconds(static_cast<double>(union_area(in.boxes.front()))) : 0.0;
   int failures = 0;
-  nlohmann::json runs = nlohmann::json::array(), warmups = nlohmann::json::array();
+  nlohmann::json runs = nlohmann::json::array(), warmups = nlohmann::json::array(), counters = nlohmann::json::array();
   for (int frame = 0; frame < opt.warmup + opt.repeat; ++frame) {
     const bool warm = frame < opt.warmup;
     const int rep = warm ? frame : frame - opt.warmup;
-    const auto stats = models::simulate_frame<F>(topo, in.images, in.boxes, in.order, pr.setup.cfg);
+    models::FrameReport report;
+    const auto stats = models::simulate_frame<F>(topo, in.images, in.boxes, in.order, pr.setup.cfg, {}, &report);
     const Aggregate a = aggregate_ranks(stats, 0.0);
     std::vector<std::pair<unsigned long long, unsigned long long>> pieces;
     pieces.reserve(stats.size());
@@ -196,8 +197,25 @@ int run_frames(const ParsedRun& pr, models::NetTopology& topo, int p) {
     nlohmann::json r = frame_record(opt, pr.setup.cfg, pr.setup.table, size, p, F::name, rep, warm, a,
                                     stats.front().ks, nullptr, gen_s, false, "model",
                                     in.volume ? &in.volume->scene : nullptr);
+    // The engine's own counters (what the frame cost to simulate, not what it costs).
+    const auto& es = report.engine;
+    counters.push_back({{"frame", frame},
+                        {"warmup", warm},
+                        {"flows", es.flows},
+                         {"resumes", es.resumes},
+                         {"collectives", es.collectives},
+                         {"max_requests", es.max_requests},
+                         {"net_solves", es.net.solves},
+                         {"net_solved_flows", es.net.solved_flows},
+                         {"net_local_solves", es.net.local_solves},
+                         {"net_solved_flow_entries", es.net.solved_flow_entries},
+                         {"net_event_batches", es.net.event_batches},
+                         {"net_stalled_starts", es.net.stalled_starts}});
     if (!file_record(r, check_invariants(a, owned, "radixk-sim"), warm, opt.quiet, warmups, runs)) ++failures;
     if (!opt.json_file.empty()) write_run_json(opt.json_file, "radixk-sim", RADIXK_VERSION, warmups, runs);
+    if (!stats_path.empty())
+      write_text_atomically(stats_path, nlohmann::json({{"engine", "model"}, {"frames", counters}}).dump(1) + "\n",
+                            "engine statistics");
   }
   if (!opt.quiet && opt.repeat > 1) print_medians(runs);
   return failures ? 3 : 0;
@@ -225,9 +243,9 @@ int run_model(const ModelRun& run, const std::vector<std::string>& args) {
   const ParsedRun pr = parse_run(args, p);
   const std::unique_ptr<models::NetTopology> topo = make_topology(run);
   check_memory(run, pr, p);
-  if (pr.setup.format == "rgba32f") return run_frames<RGBA32F>(pr, *topo, p);
-  if (pr.setup.format == "rgba8") return run_frames<RGBA8>(pr, *topo, p);
-  return run_frames<RGBAZ32F>(pr, *topo, p);
+  if (pr.setup.format == "rgba32f") return run_frames<RGBA32F>(pr, *topo, p, run.stats_path);
+  if (pr.setup.format == "rgba8") return run_frames<RGBA8>(pr, *topo, p, run.stats_path);
+  return run_frames<RGBAZ32F>(pr, *topo, p, run.stats_path);
 }
 
 }  // namespace radixk::sim

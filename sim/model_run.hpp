@@ -23,6 +23,10 @@ struct ModelRun {
   const platforms::Machine* machine = nullptr;
   const platforms::Allocation* allocation = nullptr;
   bool limit_check = true;  ///< refuse a p whose estimated memory exceeds what is available
+  /// If not empty: the engine's own counters per frame (what the frame cost to simulate: flows,
+  /// solves, solved entries, event batches; not part of the results records, which keep SMPI's
+  /// fields) are written there as JSON, atomically (radixk-sim: RUN_DIR/engine-stats.json).
+  std::string stats_path;
 };
 
 /// Parses and checks radixk-run's options `args` for the model engine (everything radixk-run

@@ -364,7 +364,7 @@ int main(int argc, char** argv) {
                                          "--cfg=tracing/filename:" + run_dir + "/trace.paje"});
       args.insert(args.end(), {"--phase-log", run_dir + "/phases.csv"});
     }
-    const radixk::sim::ModelRun model_run{&m, &files.allocation, !no_limit_check};
+    const radixk::sim::ModelRun model_run{&m, &files.allocation, !no_limit_check, run_dir + "/engine-stats.json"};
     if (model) {
       // radixk-run's options as the model engine reads them, its refusals and its memory
       // estimate, before any work.
