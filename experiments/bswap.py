@@ -349,6 +349,7 @@ def main(argv=None):
                                     else ([1.0, 1.5] if args.quick else [0.5, 1.0, 1.5]))]
         seeds = list(range(1, (args.seeds or (2 if args.quick else 5)) + 1))
         pts = build_points(machines, procs, sizes, zooms, seeds, args.payload, args.lb)
+    pts = study.with_engine(pts, args)  # the keys radixk-sim's records carry (model: + engine)
     recs = study.run(pts, out, runs, args, weight=weight,
                      row=lambda p: "%s p=%d" % (p["machine"], p["procs"]),
                      reuse=volume.sibling_results(HERE, args.engine) if vol else ())

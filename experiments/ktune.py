@@ -309,6 +309,7 @@ def main(argv=None):
     procs_by_machine = study.procs_of(ap, args, machines, lambda m: [8, 16, 32] if args.quick else ptab[m])
 
     pts = build_points(machines, procs_by_machine, sizes, kvals, seeds, args.payload)
+    pts = study.with_engine(pts, args)  # the keys radixk-sim's records carry (model: + engine)
     results = os.path.join(out, "results.jsonl")
     recs = study.run(pts, out, runs, args, weight=weight, row=lambda p: "%s p=%d" % (p["machine"], p["procs"]))
     if not recs:

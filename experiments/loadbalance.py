@@ -420,6 +420,7 @@ def main(argv=None):
         ap.error("--interlace-block %d: give B >= 1 rows per block, or 0 for no interlacing arm"
                  % args.interlace_block)
     pts = build_points(machines, procs, sizes, zooms, seeds, args.payload, args.interlace_block)
+    pts = study.with_engine(pts, args)  # the keys radixk-sim's records carry (model: + engine)
     recs = study.run(pts, out, runs, args, weight=weight,
                      row=lambda p: "%s p=%d" % (p["machine"], p["procs"]))
     rows = rows_of(pair_up(recs))

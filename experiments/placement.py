@@ -513,6 +513,7 @@ def main(argv=None):
     args.argv = study.portable_argv(sys.argv[1:] if argv is None else argv)
 
     name = "placement-quick" if args.quick else "placement"
+    name = study.engine_name(name, args)
     out = args.out or os.path.join(HERE, "results", name)
     runs = args.runs_dir or os.path.join(HERE, "runs", name)
     study.preflight(args, out, runs)
@@ -540,6 +541,7 @@ def main(argv=None):
     except (sweep.SetupError, sweep.RunnerError) as e:
         study.fail(str(e))
     pts = build_points(plan, sizes, kvals, seeds, args.payload)
+    pts = study.with_engine(pts, args)  # the keys radixk-sim's records carry (model: + engine)
     for src in args.reuse_from or ():
         if not os.path.isfile(src):
             study.fail("--reuse-from %s: no such file (give a study-1 results.jsonl)" % src)

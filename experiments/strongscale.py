@@ -235,6 +235,7 @@ def main(argv=None):
     zooms = [float(z) for z in (study.parse_list(args.zooms, float) if args.zooms else ZOOMS)]
 
     pts = build_points(machines, procs, sizes, zooms, args.volume, args.payload)
+    pts = study.with_engine(pts, args)  # the keys radixk-sim's records carry (model: + engine)
     recs = study.run(pts, out, runs, args, weight=weight,
                      row=lambda p: "%s p=%d" % (p["machine"], p["procs"]), reuse=volume.sibling_results(HERE, args.engine))
     rows = rows_of(recs)
