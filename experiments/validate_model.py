@@ -117,15 +117,21 @@ def build_grid(machines, procs_by_machine, sizes, kvals, seeds, volume_seeds, wo
     return pts
 
 
-def with_engine(pt, engine):
-    q = {k: v for k, v in pt.items() if k != "engine"}
+MODEL_ONLY = ("engine", "model_resolve_fraction")  # options that say how the model runs, not what is simulated
+
+
+def with_engine(pt, engine, extra=None):
+    """The point as `engine` runs it; `extra`: the model's own options (e.g. model_resolve_fraction)."""
+    q = {k: v for k, v in pt.items() if k not in MODEL_ONLY}
     q["engine"] = engine
+    if extra:
+        q.update(extra)
     return q
 
 
 def bare(pt):
-    """The point's options without "engine" (SMPI's when it is absent)."""
-    return sweep.canonical({k: v for k, v in pt.items() if k != "engine"})
+    """The point's options without "engine" and the model's own options (SMPI's when they are absent)."""
+    return sweep.canonical({k: v for k, v in pt.items() if k not in MODEL_ONLY})
 
 
 def weight(pt):
@@ -652,11 +658,20 @@ def main(argv=None):
                     help="SMPI records of other studies (results.jsonl, docs/scale-results.jsonl) to compare "
                          "with the model too (repeatable)")
     ap.add_argument("--worst", type=int, default=10, help="worst points listed in the report (default 10)")
+    ap.add_argument("--model-resolve-fraction", type=float, metavar="F",
+                    help="run the model with radixk-sim --model-resolve-fraction F (default: the engine's 0.05); "
+                         "results go to <out>-rfF, the SMPI side is matched without it")
     study.common_args(ap)
     args = ap.parse_args(argv)
     args.argv = study.portable_argv(sys.argv[1:] if argv is None else argv)
 
     name = "validate-model-quick" if args.quick else "validate-model"
+    mx = {}
+    if args.model_resolve_fraction is not None:
+        if not (args.model_resolve_fraction >= 0 and math.isfinite(args.model_resolve_fraction)):
+            ap.error("--model-resolve-fraction %r: give a finite number >= 0" % args.model_resolve_fraction)
+        mx = {"model_resolve_fraction": args.model_resolve_fraction}
+        name += "-rf%g" % args.model_resolve_fraction
     out = args.out or os.path.join(HERE, "results", name)
     runs = args.runs_dir or os.path.join(HERE, "runs", name)
 
@@ -736,16 +751,16 @@ def main(argv=None):
     # large: the recorded 4,096 and 32,768-rank runs)
     run_pts = []
     if "model" in engines:
-        run_pts += [with_engine(p, "model") for p in grid]
+        run_pts += [with_engine(p, "model", mx) for p in grid]
     if "smpi" in engines:
         run_pts += [with_engine(p, "smpi") for p in grid if bare(p) not in recorded]
     if "model" in engines:
-        run_pts += [with_engine(p, "model") for p in sorted(extra, key=lambda q: q["procs"])]
-    all_pts = [with_engine(p, e) for e in ENGINES for p in grid]
+        run_pts += [with_engine(p, "model", mx) for p in sorted(extra, key=lambda q: q["procs"])]
+    all_pts = [with_engine(p, e, mx if e == "model" else None) for e in ENGINES for p in grid]
     study.run(run_pts, out, runs, args, weight=weight,
               row=lambda p: "%s %s p=%d" % (p["engine"], p["machine"], p["procs"]))
     done = {}
-    for pt, rec in sweep.records_for(all_pts + [with_engine(p, "model") for p in extra],
+    for pt, rec in sweep.records_for(all_pts + [with_engine(p, "model", mx) for p in extra],
                                      os.path.join(out, "results.jsonl")):
         r = rec["records"][0]
         done[sweep.point_key(pt)] = {"total_s": r["total_s"], "wall_s": rec.get("wall_s"), "ks": r.get("ks"),
@@ -757,7 +772,7 @@ def main(argv=None):
         source = "grid"
         if sm is None and b in recorded:
             sm, source = recorded[b], recorded[b]["source"]
-        mo = done.get(sweep.point_key(with_engine(p, "model")))
+        mo = done.get(sweep.point_key(with_engine(p, "model", mx)))
         entries.append((p, sm, mo, source, in_grid))
     for i, eng in ((2, "model"), (1, "smpi")):
         bad = [e for e in entries if e[i] is not None and e[i].get("engine") not in (None, eng)]

@@ -173,7 +173,10 @@ void make_inputs(const FrameOptions& opt, const ImageSize& size, int p, ModelInp
 }
 
 template <class F>
-int run_frames(const ParsedRun& pr, models::NetTopology& topo, int p, const std::string& stats_path) {
+int run_frames(const ParsedRun& pr, models::NetTopology& topo, int p, const std::string& stats_path,
+               double resolve_fraction) {
+  models::EngineOptions eo;
+  if (resolve_fraction >= 0) eo.net.resolve_fraction = resolve_fraction;
   const FrameOptions& opt = pr.opt;
   const ImageSize& size = pr.setup.size;
   ModelInputs<F> in;
@@ -188,7 +191,7 @@ int run_frames(const ParsedRun& pr, models::NetTopology& topo, int p, const std:
     const bool warm = frame < opt.warmup;
     const int rep = warm ? frame : frame - opt.warmup;
     models::FrameReport report;
-    const auto stats = models::simulate_frame<F>(topo, in.images, in.boxes, in.order, pr.setup.cfg, {}, &report);
+    const auto stats = models::simulate_frame<F>(topo, in.images, in.boxes, in.order, pr.setup.cfg, eo, &report);
     const Aggregate a = aggregate_ranks(stats, 0.0);
     std::vector<std::pair<unsigned long long, unsigned long long>> pieces;
     pieces.reserve(stats.size());
@@ -197,6 +200,7 @@ int run_frames(const ParsedRun& pr, models::NetTopology& topo, int p, const std:
     nlohmann::json r = frame_record(opt, pr.setup.cfg, pr.setup.table, size, p, F::name, rep, warm, a,
                                     stats.front().ks, nullptr, gen_s, false, "model",
                                     in.volume ? &in.volume->scene : nullptr);
+    if (resolve_fraction >= 0) r["model_resolve_fraction"] = resolve_fraction;
     // The engine's own counters (what the frame cost to simulate, not what it costs).
     const auto& es = report.engine;
     counters.push_back({{"frame", frame},
@@ -243,9 +247,9 @@ int run_model(const ModelRun& run, const std::vector<std::string>& args) {
   const ParsedRun pr = parse_run(args, p);
   const std::unique_ptr<models::NetTopology> topo = make_topology(run);
   check_memory(run, pr, p);
-  if (pr.setup.format == "rgba32f") return run_frames<RGBA32F>(pr, *topo, p, run.stats_path);
-  if (pr.setup.format == "rgba8") return run_frames<RGBA8>(pr, *topo, p, run.stats_path);
-  return run_frames<RGBAZ32F>(pr, *topo, p, run.stats_path);
+  if (pr.setup.format == "rgba32f") return run_frames<RGBA32F>(pr, *topo, p, run.stats_path, run.resolve_fraction);
+  if (pr.setup.format == "rgba8") return run_frames<RGBA8>(pr, *topo, p, run.stats_path, run.resolve_fraction);
+  return run_frames<RGBAZ32F>(pr, *topo, p, run.stats_path, run.resolve_fraction);
 }
 
 }  // namespace radixk::sim

@@ -27,6 +27,9 @@ struct ModelRun {
   /// solves, solved entries, event batches; not part of the results records, which keep SMPI's
   /// fields) are written there as JSON, atomically (radixk-sim: RUN_DIR/engine-stats.json).
   std::string stats_path;
+  /// NetModelOptions::resolve_fraction; negative: the default (0.05). A record made with another
+  /// value says so ("model_resolve_fraction").
+  double resolve_fraction = -1;
 };
 
 /// Parses and checks radixk-run's options `args` for the model engine (everything radixk-run

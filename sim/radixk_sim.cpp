@@ -20,6 +20,7 @@
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -253,6 +254,11 @@ int main(int argc, char** argv) {
   app.add_flag("--no-limit-check", no_limit_check, "skip the memory-map / file / memory checks");
   app.add_flag("--verbose", verbose, "show SimGrid's informational messages");
   app.add_flag("--dry-run", dry_run, "write the run folder and print the command, do not run it");
+  double resolve_fraction = -1;
+  app.add_option("--model-resolve-fraction", resolve_fraction,
+                 "model engine: re-solve the max-min shares when the flows started or ended since the last solve "
+                 "reach this fraction of those active then (default 0.05, the validated one; 0: at every event, "
+                 "as SimGrid; larger: faster, less exact, docs/netmodel.md)");
   std::vector<std::string> extra_cfg;
   app.add_option("--cfg", extra_cfg,
                  "extra SimGrid option KEY:VALUE, after the machine's (repeatable; e.g. surf/precision:1e-9 "
@@ -274,6 +280,12 @@ int main(int argc, char** argv) {
                             "--engine smpi");
       if (!extra_cfg.empty())
         throw radixk::Error("--cfg sets SimGrid options, which the model engine does not read; use --engine smpi");
+      if (app.count("--model-resolve-fraction") > 0 && !(resolve_fraction >= 0 && std::isfinite(resolve_fraction)))
+        throw radixk::Error("--model-resolve-fraction " + std::to_string(resolve_fraction) +
+                            ": give a finite number >= 0 (0.05 is the default; 0 re-solves at every event)");
+    } else if (app.count("--model-resolve-fraction") > 0) {
+      throw radixk::Error("--model-resolve-fraction is the model engine's; with --engine smpi SimGrid re-solves at "
+                          "every event (its time resolution is --cfg surf/precision:S)");
     }
     if (procs < 1) throw radixk::Error("--procs " + std::to_string(procs) + " must be at least 1");
     const radixk::platforms::Machine m = radixk::platforms::load_machine(machine_name);
@@ -364,7 +376,8 @@ int main(int argc, char** argv) {
                                          "--cfg=tracing/filename:" + run_dir + "/trace.paje"});
       args.insert(args.end(), {"--phase-log", run_dir + "/phases.csv"});
     }
-    const radixk::sim::ModelRun model_run{&m, &files.allocation, !no_limit_check, run_dir + "/engine-stats.json"};
+    const radixk::sim::ModelRun model_run{&m, &files.allocation, !no_limit_check, run_dir + "/engine-stats.json",
+                                          resolve_fraction};
     if (model) {
       // radixk-run's options as the model engine reads them, its refusals and its memory
       // estimate, before any work.

@@ -308,6 +308,26 @@ def part1(tmp):
     check(rc == 2 and "--lb" in text, "--lb auto is refused for the grid (the comparison runs off and on)")
 
 
+def part1_fraction(tmp):
+    """--model-resolve-fraction: the model's points carry it (its simulations are asked for it), SMPI's do
+    not, and the two sides still pair up (the option says how the model runs, not what is simulated)."""
+    fake = os.path.join(tmp, "radixk-sim")
+    env = dict(os.environ, FAKE_CALLS=os.path.join(tmp, "calls-rf.jsonl"))
+    out = os.path.join(tmp, "out-rf")
+    rc, text = run(["--sim", fake, "--out", out, "--runs-dir", os.path.join(tmp, "runs-rf"), "--jobs", "2",
+                    "--machines", "lens", "--procs", "8", "--k", "2,8", "--sizes", "4", "--workloads", "synthetic",
+                    "--lb", "off", "--seeds", "1", "--model-resolve-fraction", "0.2"], env)
+    check(rc == 0, "--model-resolve-fraction 0.2 runs (%d: %s)" % (rc, text[-800:]))
+    if rc != 0:
+        return
+    cl = calls(env["FAKE_CALLS"])
+    check(len(cl) == 4 and all((c.get("model-resolve-fraction") == "0.2") == (c.get("engine") == "model") for c in cl),
+          "the model's 2 simulations get --model-resolve-fraction 0.2, SMPI's 2 do not")
+    check(len(read_csv(os.path.join(out, "points.csv"))) == 2, "both points have both engines (paired without it)")
+    rc, text = run(["--sim", fake, "--out", out, "--model-resolve-fraction", "-1"], env)
+    check(rc == 2 and "give a finite number >= 0" in text, "a negative fraction is refused (%d)" % rc)
+
+
 def part2(tmp, sim):
     out = os.path.join(tmp, "real")
     rc, text = run(["--sim", sim, "--out", out, "--runs-dir", os.path.join(tmp, "real-runs"), "--jobs", "2",
@@ -345,6 +365,7 @@ def part2(tmp, sim):
 def main():
     with tempfile.TemporaryDirectory(prefix="validate-model-") as tmp:
         part1(tmp)
+        part1_fraction(tmp)
         if len(sys.argv) > 1:
             part2(tmp, os.path.abspath(sys.argv[1]))
     if failures:
