@@ -101,12 +101,13 @@ std::size_t NetSim::post(int src, int dst, double bytes, double start) {
   if (flows_.size() >= std::numeric_limits<std::uint32_t>::max())
     throw std::length_error("network model: too many messages (at most 2^32 - 1)");
   const std::uint32_t route = topo_.route_id(src, dst);
-  const RouteClass& rc = route_class(route);
+  const RouteClass rc = route_class(route);
   const auto& links = topo_.links();
   for (std::size_t l = residual_.size(); l < links.size(); ++l) residual_.push_back(links[l].bandwidth);
   wsum_.resize(links.size(), 0.0);
   Flow f;
   f.route = route;
+  f.rc = rc;
   f.remaining = bytes + opt_.envelope_bytes;
   f.activate = std::max(start, now_) + topo_.route_info(route).latency;
   const auto id = static_cast<std::uint32_t>(flows_.size());
@@ -122,10 +123,8 @@ std::size_t NetSim::post(int src, int dst, double bytes, double start) {
   return id;
 }
 
-const NetSim::RouteClass& NetSim::route_class(std::uint32_t route) {
-  if (routes_.size() <= route) routes_.resize(topo_.route_count());
-  RouteClass& rc = routes_[route];
-  if (rc.known) return rc;
+NetSim::RouteClass NetSim::route_class(std::uint32_t route) const {
+  RouteClass rc;
   const NetTopology::RouteInfo& r = topo_.route_info(route);
   const auto& links = topo_.links();
   rc.link_begin = r.link_begin;
@@ -145,7 +144,6 @@ const NetSim::RouteClass& NetSim::route_class(std::uint32_t route) {
   for (std::uint32_t i = 0; i < r.link_count; ++i)
     if (!links[rl[i]].fatpipe) shared_min = std::min(shared_min, links[rl[i]].bandwidth);
   rc.bound_matters = rc.bound > 0 && rc.bound < shared_min;
-  rc.known = true;
   return rc;
 }
 
@@ -162,7 +160,7 @@ void NetSim::schedule_end(std::uint32_t f) {
 void NetSim::provisional(std::uint32_t f) {
   Flow& fl = flows_[f];
   const auto& links = topo_.links();
-  const RouteClass& rc = routes_[fl.route];
+  const RouteClass& rc = fl.rc;
   const std::uint32_t* rl = links_of(fl);
   double rate = rc.bound > 0 ? rc.bound : kInf;
   for (std::uint32_t i = 0; i < rc.link_count; ++i) {
@@ -206,9 +204,10 @@ void NetSim::solve(const std::vector<std::uint32_t>& set, bool full) {
   // flows share links, weight and bound, so progressive filling gives them one rate: the solve
   // fixes a class at once, its weight counted once per flow on shared links). Their links get
   // local numbers so that the solve's arrays are dense.
-  if (class_of_route_.size() < routes_.size()) class_of_route_.resize(routes_.size(), kNone);
+  if (class_of_route_.size() < topo_.route_count()) class_of_route_.resize(topo_.route_count(), kNone);
   flow_class_.resize(n);
   sf_route_.clear();
+  sf_first_.clear();
   sf_count_.clear();
   for (std::size_t i = 0; i < n; ++i) {
     Flow& fl = flows_[set[i]];
@@ -217,6 +216,7 @@ void NetSim::solve(const std::vector<std::uint32_t>& set, bool full) {
     if (c == kNone) {
       c = static_cast<std::uint32_t>(sf_route_.size());
       sf_route_.push_back(fl.route);
+      sf_first_.push_back(set[i]);
       sf_count_.push_back(0);
     }
     sf_count_[c] += 1;
@@ -232,7 +232,7 @@ void NetSim::solve(const std::vector<std::uint32_t>& set, bool full) {
   sl_global_.clear();
   const std::uint32_t* all_links = topo_.route_links().data();
   for (std::size_t c = 0; c < nc; ++c) {
-    const RouteClass& rc = routes_[sf_route_[c]];
+    const RouteClass& rc = flows_[sf_first_[c]].rc;
     class_of_route_[sf_route_[c]] = kNone;
     sf_weight_[c] = rc.weight;
     sf_bound_[c] = rc.bound_matters ? rc.bound : -1;

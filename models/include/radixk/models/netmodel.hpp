@@ -147,19 +147,20 @@ public:
 
 private:
   enum class State : std::uint8_t { Waiting, Active, Done };
-  /// What the solver needs of a route (the same for every flow on it).
+  /// What the solver needs of a route (the same for every flow on it); each flow keeps a copy,
+  /// so that a solve reads a flow and its route's links and nothing per route.
   struct RouteClass {
     std::uint32_t link_begin = 0, link_count = 0;  ///< in topology.route_links()
     double weight = 1;  ///< 1 / penalty (CM02: penalty = route latency)
     double bound = -1;
     bool bound_matters = false;
-    bool known = false;
   };
   struct Flow {
     std::uint32_t route = 0;  ///< NetTopology route id
     std::uint32_t version = 0;
     std::uint32_t active_index = 0;
     std::uint32_t pos_begin = 0;  ///< component_resolve: its entries in flow_pos_
+    RouteClass rc;
     double remaining = 0;  ///< bytes
     double rate = 0;       ///< B/s
     double updated = 0;    ///< time `remaining` refers to
@@ -172,10 +173,10 @@ private:
     std::uint32_t version;
     bool operator>(const Event& o) const { return time > o.time || (time == o.time && flow > o.flow); }
   };
-  const RouteClass& route_class(std::uint32_t route);
-  const std::uint32_t* links_of(const Flow& fl) const { return topo_.route_links().data() + routes_[fl.route].link_begin; }
-  std::uint32_t hops_of(const Flow& fl) const { return routes_[fl.route].link_count; }
-  double weight_of(const Flow& fl) const { return routes_[fl.route].weight; }
+  RouteClass route_class(std::uint32_t route) const;
+  const std::uint32_t* links_of(const Flow& fl) const { return topo_.route_links().data() + fl.rc.link_begin; }
+  static std::uint32_t hops_of(const Flow& fl) { return fl.rc.link_count; }
+  static double weight_of(const Flow& fl) { return fl.rc.weight; }
   void solve(const std::vector<std::uint32_t>& set, bool full);
   void note_change(std::uint32_t flow, std::uint32_t comp);
   void solve_components();
@@ -192,7 +193,6 @@ private:
   double eps_ = 0;
   double now_ = 0;
   std::vector<Flow> flows_;
-  std::vector<RouteClass> routes_;  // by route id
   std::vector<std::uint32_t> active_;
   std::vector<Event> starts_, ends_;  // min-heaps
   std::vector<double> residual_;      // per link: bandwidth left since the last solve
@@ -210,7 +210,7 @@ private:
   std::vector<double> sf_weight_, sf_bound_, sf_rate_, sf_count_;
   std::vector<char> sf_fixed_;
   std::vector<std::uint32_t> sf_off_, sf_links_, sl_global_, sl_flows_, local_of_, class_of_route_, sf_route_,
-      flow_class_;
+      sf_first_, flow_class_;
   std::vector<LinkState> sl_;
   std::vector<double> wsum_;  // per link: sum of the weights of its active flows
   // component_resolve: active flows per link, components of the last solves, BFS marks.
