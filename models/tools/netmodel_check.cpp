@@ -233,7 +233,7 @@ int main(int argc, char** argv) {
       for (const auto& [key, v] : model.round_end) makespan_model = std::max(makespan_model, v);
       out << (i ? ", " : "") << "{\"resolve_fraction\": " << fractions[i] << ", \"wall_s\": " << model_wall
           << ", \"makespan_s\": " << makespan_model << ", \"flows\": " << stats.flows << ", \"solves\": " << stats.solves
-          << ", \"solved_flow_entries\": " << stats.solved_flow_entries << ", \"stalled_starts\": " << stats.stalled_starts << ", \"local_solves\": " << stats.local_solves;
+          << ", \"solved_flows\": " << stats.solved_flows << ", \"solved_flow_entries\": " << stats.solved_flow_entries << ", \"stalled_starts\": " << stats.stalled_starts << ", \"local_solves\": " << stats.local_solves;
       if (smpi) {
         if (ref.round_end.size() != model.round_end.size() || ref.arrival.size() != model.arrival.size())
           throw std::runtime_error("SMPI reported " + std::to_string(ref.arrival.size()) + " messages and " +
