@@ -221,6 +221,13 @@ def run_series(args, sim, jsonl, md):
                                 "result_engine": r.get("engine")})
                 except (OSError, ValueError) as e:
                     rec["rc"], rec["reason"] = -1, "unreadable result: %s" % e
+                try:  # the engine's own counters (radixk-sim writes them since 2026-12-18)
+                    with open(os.path.join(run_dir, "engine-stats.json")) as f:
+                        fr = json.load(f)["frames"][-1]
+                    rec["engine_stats"] = {k: fr[k] for k in ("flows", "net_solves", "net_solved_flows",
+                                                              "net_solved_flow_entries", "net_event_batches") if k in fr}
+                except (OSError, ValueError, KeyError, IndexError):
+                    pass  # an older radixk-sim: no counters
             if rec["rc"] != 0:
                 rec["log_tail"] = tail(os.path.join(run_dir, "bench.log"))
             sweep.append_record(jsonl, rec)
