@@ -204,8 +204,8 @@ int run_frames(const ParsedRun& pr, models::NetTopology& topo, int p, const std:
     // The engine's own counters (what the frame cost to simulate, not what it costs).
     const auto& es = report.engine;
     counters.push_back({{"frame", frame},
-                        {"warmup", warm},
-                        {"flows", es.flows},
+                         {"warmup", warm},
+                         {"flows", es.flows},
                          {"resumes", es.resumes},
                          {"collectives", es.collectives},
                          {"max_requests", es.max_requests},
