@@ -101,13 +101,14 @@ def preflight(args, out, runs, modules=("matplotlib",)):
 def run(points, out, runs, args, weight=None, row=None, reuse=()):
     """Run the sweep (unless args.report_only), log the invocation to
     <out>/invocations.jsonl, return the successful (point, record) pairs.
+    points: as radixk-sim runs them, i.e. already through with_engine (the
+    caller's report counts its records by the same points).
     reuse: other studies' results files whose records of the same points
     are copied instead of simulated again (unless args.no_reuse).
     With --report-only, records Slurm tasks left in part files are merged
     first. A failure of the runner itself (not of a simulation) ends the
     command with one error (exit 2), after logging the invocation."""
     results = os.path.join(out, "results.jsonl")
-    points = with_engine(points, args)
     sweep.merge_parts(results)
     if not args.report_only:
         be = backend(args, name=os.path.basename(os.path.abspath(out)))

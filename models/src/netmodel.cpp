@@ -206,7 +206,6 @@ void NetSim::solve(const std::vector<std::uint32_t>& set, bool full) {
   // local numbers so that the solve's arrays are dense.
   if (class_of_route_.size() < topo_.route_count()) class_of_route_.resize(topo_.route_count(), kNone);
   flow_class_.resize(n);
-  sf_route_.clear();
   sf_first_.clear();
   sf_count_.clear();
   for (std::size_t i = 0; i < n; ++i) {
@@ -214,15 +213,14 @@ void NetSim::solve(const std::vector<std::uint32_t>& set, bool full) {
     advance(fl);
     std::uint32_t& c = class_of_route_[fl.route];
     if (c == kNone) {
-      c = static_cast<std::uint32_t>(sf_route_.size());
-      sf_route_.push_back(fl.route);
+      c = static_cast<std::uint32_t>(sf_first_.size());
       sf_first_.push_back(set[i]);
       sf_count_.push_back(0);
     }
     sf_count_[c] += 1;
     flow_class_[i] = c;
   }
-  const std::size_t nc = sf_route_.size();
+  const std::size_t nc = sf_first_.size();
   sf_weight_.resize(nc);
   sf_bound_.resize(nc);
   sf_rate_.assign(nc, 0.0);
@@ -232,8 +230,9 @@ void NetSim::solve(const std::vector<std::uint32_t>& set, bool full) {
   sl_global_.clear();
   const std::uint32_t* all_links = topo_.route_links().data();
   for (std::size_t c = 0; c < nc; ++c) {
-    const RouteClass& rc = flows_[sf_first_[c]].rc;
-    class_of_route_[sf_route_[c]] = kNone;
+    const Flow& first = flows_[sf_first_[c]];  // the class's first flow: its route and route data
+    const RouteClass& rc = first.rc;
+    class_of_route_[first.route] = kNone;
     sf_weight_[c] = rc.weight;
     sf_bound_[c] = rc.bound_matters ? rc.bound : -1;
     sf_off_[c] = static_cast<std::uint32_t>(sf_links_.size());

@@ -206,11 +206,12 @@ private:
     bool fatpipe = false;
   };
   // The solve works on route classes (active flows with the same route: same links, weight and
-  // bound, so the same max-min rate): sf_* are per class, sf_count_ its flows.
+  // bound, so the same max-min rate): sf_* are per class, sf_count_ its flows, sf_first_ its
+  // first flow (whose route and route data stand for the class's).
   std::vector<double> sf_weight_, sf_bound_, sf_rate_, sf_count_;
   std::vector<char> sf_fixed_;
-  std::vector<std::uint32_t> sf_off_, sf_links_, sl_global_, sl_flows_, local_of_, class_of_route_, sf_route_,
-      sf_first_, flow_class_;
+  std::vector<std::uint32_t> sf_off_, sf_links_, sl_global_, sl_flows_, local_of_, class_of_route_, sf_first_,
+      flow_class_;
   std::vector<LinkState> sl_;
   std::vector<double> wsum_;  // per link: sum of the weights of its active flows
   // component_resolve: active flows per link, components of the last solves, BFS marks.
