@@ -26,9 +26,9 @@ NetTopology::NetTopology(const rp::Machine& machine, const rp::Allocation& alloc
                            "networks (use --engine smpi for this machine)");
 }
 
-std::uint32_t NetTopology::intern(const rp::RouteLink& link) {
-  auto [it, added] = ids_.try_emplace(link.name, static_cast<std::uint32_t>(links_.size()));
-  if (added) links_.push_back({link.name, link.bandwidth, link.sharing == rp::Sharing::FatPipe});
+std::uint32_t NetTopology::intern(const rp::RouteLinkKey& link) {
+  auto [it, added] = ids_.try_emplace(link.key, static_cast<std::uint32_t>(links_.size()));
+  if (added) links_.push_back({link.key, link.bandwidth, link.sharing == rp::Sharing::FatPipe});
   return it->second;
 }
 
@@ -42,7 +42,9 @@ std::uint32_t NetTopology::route_id(int rank_a, int rank_b) {
     throw std::length_error("network model: too many routes (at most 2^32 - 1)");
   RouteInfo r;
   r.link_begin = static_cast<std::uint32_t>(route_links_.size());
-  for (const auto& l : rp::expected_route(machine_, alloc_, na, nb)) {
+  route_scratch_.clear();
+  rp::expected_route_keys(machine_, alloc_, na, nb, route_scratch_);
+  for (const auto& l : route_scratch_) {
     r.latency += l.latency;
     if (!l.in_solver) continue;  // a NIC that cannot bind: latency only, as in the platform
     route_links_.push_back(intern(l));

@@ -219,36 +219,75 @@ bool memory_can_bind(const Machine& m, const Allocation& a) {
   return in_and_out >= m.memory.sustained_all_cores.si;
 }
 
-std::vector<RouteLink> expected_route(const Machine& m, const Allocation& a, std::size_t node_a,
-                                      std::size_t node_b) {
+namespace {
+// Route link keys: the link's kind in the top 8 bits, then its node (node links) or its two
+// ends (torus links, 28 bits each).
+enum class LinkKind : std::uint64_t { Loopback = 1, Shm, Memory, Nic, NicUp, NicDown, Switch, TorusUp, TorusDown, Torus };
+constexpr int kKindShift = 56, kEndBits = 28;
+constexpr std::uint64_t kEndMask = (std::uint64_t{1} << kEndBits) - 1;
+std::uint64_t node_key(LinkKind kind, std::size_t node) {
+  return (static_cast<std::uint64_t>(kind) << kKindShift) | static_cast<std::uint64_t>(node);
+}
+std::uint64_t torus_key(LinkKind kind, std::size_t from, std::size_t to) {
+  return (static_cast<std::uint64_t>(kind) << kKindShift) | (static_cast<std::uint64_t>(from) << kEndBits) |
+         static_cast<std::uint64_t>(to);
+}
+}  // namespace
+
+std::string route_link_name(std::uint64_t key) {
+  const auto kind = static_cast<LinkKind>(key >> kKindShift);
+  const std::uint64_t low = key & ((std::uint64_t{1} << kKindShift) - 1);
+  const std::size_t from = static_cast<std::size_t>(low >> kEndBits), to = static_cast<std::size_t>(low & kEndMask);
+  switch (kind) {
+    case LinkKind::Loopback: return "loopback-" + host_name(low);
+    case LinkKind::Shm: return "shm-" + host_name(low);
+    case LinkKind::Memory: return "memory-" + host_name(low);
+    case LinkKind::Nic: return "nic-" + host_name(low);
+    case LinkKind::NicUp: return "nic-" + host_name(low) + "_UP";
+    case LinkKind::NicDown: return "nic-" + host_name(low) + "_DOWN";
+    case LinkKind::Switch: return "switch";
+    case LinkKind::TorusUp: return torus_link(from, to, true);
+    case LinkKind::TorusDown: return torus_link(from, to, false);
+    case LinkKind::Torus: {
+      const std::string name = torus_link(from, to, true);
+      return name.substr(0, name.rfind('_'));
+    }
+  }
+  throw MachineError("route_link_name: " + std::to_string(key) + " is not a route link key");
+}
+
+void expected_route_keys(const Machine& m, const Allocation& a, std::size_t node_a, std::size_t node_b,
+                         std::vector<RouteLinkKey>& route) {
+  if (std::max(node_a, node_b) > kEndMask)
+    throw MachineError("expected_route: node " + std::to_string(std::max(node_a, node_b)) + " beyond the " +
+                       std::to_string(kEndMask + 1) + " node positions routes can name");
   const double nics = m.cores_per_node.si / m.nic.cores_per_nic.si;
   const bool memory = memory_can_bind(m, a);
   auto memory_link = [&](std::size_t node) {
-    return RouteLink{"memory-" + host_name(node), m.memory.sustained_all_cores.si, 0.0, Sharing::Shared};
+    return RouteLinkKey{node_key(LinkKind::Memory, node), m.memory.sustained_all_cores.si, 0.0, Sharing::Shared};
   };
   if (node_a == node_b) {
-    std::vector<RouteLink> r{
-        {"loopback-" + host_name(node_a), m.intranode.bandwidth.si, m.intranode.latency.si, m.intranode.sharing}};
+    route.push_back({node_key(LinkKind::Loopback, node_a), m.intranode.bandwidth.si, m.intranode.latency.si,
+                     m.intranode.sharing});
     if (memory) {
-      r.push_back({"shm-" + host_name(node_a), onnode_memory_bandwidth(m), 0.0, Sharing::Shared});
-      r.push_back(memory_link(node_a));
+      route.push_back({node_key(LinkKind::Shm, node_a), onnode_memory_bandwidth(m), 0.0, Sharing::Shared});
+      route.push_back(memory_link(node_a));
     }
-    return r;
+    return;
   }
   const bool split = m.nic.sharing == Sharing::SplitDuplex;
-  const std::string nic_a = "nic-" + host_name(node_a) + (split ? "_UP" : "");
-  const std::string nic_b = "nic-" + host_name(node_b) + (split ? "_DOWN" : "");
   const double nic_bw = m.nic.bandwidth.si * nics, nic_lat = m.nic.latency.si;
   const Sharing nic_sharing = split ? Sharing::Shared : m.nic.sharing;  // one direction of a split link is shared
   const bool nic_in_solver = nic_can_bind(m, a);
-  std::vector<RouteLink> route;
   // The NIC before the source's memory, as the platform builder orders them (a workaround for
   // SimGrid 3.32's lazy re-solve, simgrid_builder.cpp; the order changes nothing else).
-  route.push_back({nic_a, nic_bw, nic_lat, nic_sharing, nic_in_solver});
+  route.push_back({node_key(split ? LinkKind::NicUp : LinkKind::Nic, node_a), nic_bw, nic_lat, nic_sharing,
+                   nic_in_solver});
   if (memory) route.push_back(memory_link(node_a));
   switch (a.kind) {
     case TopologyKind::Flat:
-      route.push_back({"switch", m.switch_spec->sharing == Sharing::FatPipe ? nic_bw : m.switch_spec->bandwidth.si,
+      route.push_back({node_key(LinkKind::Switch, 0),
+                       m.switch_spec->sharing == Sharing::FatPipe ? nic_bw : m.switch_spec->bandwidth.si,
                        m.switch_spec->latency.si, m.switch_spec->sharing});
       break;
     case TopologyKind::Torus: {
@@ -257,10 +296,12 @@ std::vector<RouteLink> expected_route(const Machine& m, const Allocation& a, std
       // d/2 goes up from the lower half and down from the upper half). A mesh never wraps.
       const double bw = m.link.bandwidth.si, lat = m.link.latency.si + m.router_latency.si;
       const bool split_links = m.link.sharing == Sharing::SplitDuplex;
-      const auto src = a.coords(node_a), dst = a.coords(node_b);
-      std::size_t cur = node_a, stride = 1;
+      const Sharing sharing = split_links ? Sharing::Shared : m.link.sharing;
+      std::size_t cur = node_a, stride = 1, ra = node_a, rb = node_b;
       for (std::size_t j = 0; j < a.dims.size(); stride *= a.dims[j], ++j) {
-        const unsigned d = a.dims[j], s = src[j], t = dst[j];
+        const unsigned d = a.dims[j], s = static_cast<unsigned>(ra % d), t = static_cast<unsigned>(rb % d);
+        ra /= d;
+        rb /= d;
         if (s == t) continue;
         const bool up = a.wrap ? ((t > s && t <= s + d / 2) || (s > d / 2 && (s + d / 2) % d >= t)) : t > s;
         unsigned c = s;
@@ -269,9 +310,8 @@ std::vector<RouteLink> expected_route(const Machine& m, const Allocation& a, std
           const std::size_t next_node = cur - std::size_t{c} * stride + std::size_t{next} * stride;
           // The link "from x to x+1" is named after its lower end; traversed up or down.
           const std::size_t from = up ? cur : next_node, to = up ? next_node : cur;
-          std::string name = torus_link(from, to, up);
-          if (!split_links) name = name.substr(0, name.rfind('_'));
-          route.push_back({name, bw, lat, split_links ? Sharing::Shared : m.link.sharing});
+          const LinkKind kind = !split_links ? LinkKind::Torus : up ? LinkKind::TorusUp : LinkKind::TorusDown;
+          route.push_back({torus_key(kind, from, to), bw, lat, sharing});
           cur = next_node;
           c = next;
         }
@@ -282,8 +322,18 @@ std::vector<RouteLink> expected_route(const Machine& m, const Allocation& a, std
       throw MachineError("expected_route: topology " + to_string(a.kind) +
                          " routes are SimGrid's own; ask the platform (Host::route_to) instead");
   }
-  route.push_back({nic_b, nic_bw, nic_lat, nic_sharing, nic_in_solver});
+  route.push_back({node_key(split ? LinkKind::NicDown : LinkKind::Nic, node_b), nic_bw, nic_lat, nic_sharing,
+                   nic_in_solver});
   if (memory) route.push_back(memory_link(node_b));
+}
+
+std::vector<RouteLink> expected_route(const Machine& m, const Allocation& a, std::size_t node_a,
+                                      std::size_t node_b) {
+  std::vector<RouteLinkKey> keys;
+  expected_route_keys(m, a, node_a, node_b, keys);
+  std::vector<RouteLink> route;
+  route.reserve(keys.size());
+  for (const auto& k : keys) route.push_back({route_link_name(k.key), k.bandwidth, k.latency, k.sharing, k.in_solver});
   return route;
 }
 

@@ -281,3 +281,40 @@ TEST(MemoryLink, InRoutesOnlyWhereItCanBind) {
   vn.ranks_per_node = 4;
   EXPECT_TRUE(rp::memory_can_bind(in, rp::allocate(in, 512, vn)));
 }
+
+// The model engine identifies a route's links by key (expected_route_keys): two links must have
+// the same key exactly when the platform gives them the same name, on every kind of network
+// (split and shared torus links, split and shared NICs, memory and on-node links, a switch).
+TEST(RouteKeys, SameKeyExactlyWhenSameName) {
+  for (const char* name : {"intrepid", "jaguar", "lens", "eureka"}) {
+    const auto m = rp::load_machine(name);
+    for (int p : {64, 240, 512}) {  // intrepid: a mesh, then tori
+      const auto a = rp::allocate(m, p);
+      std::map<std::uint64_t, std::string> name_of;
+      std::map<std::string, std::uint64_t> key_of;
+      std::size_t links = 0;
+      for (int r = 0; r < a.procs; r += 7)
+        for (int q = 0; q < a.procs; q += 5) {
+          const auto na = a.node_of_rank(r), nb = a.node_of_rank(q);
+          const auto named = rp::expected_route(m, a, na, nb);
+          std::vector<rp::RouteLinkKey> keyed;
+          rp::expected_route_keys(m, a, na, nb, keyed);
+          ASSERT_EQ(named.size(), keyed.size()) << name;
+          for (std::size_t i = 0; i < named.size(); ++i) {
+            ++links;
+            EXPECT_EQ(rp::route_link_name(keyed[i].key), named[i].name);
+            EXPECT_EQ(keyed[i].bandwidth, named[i].bandwidth);
+            EXPECT_EQ(keyed[i].latency, named[i].latency);
+            EXPECT_EQ(keyed[i].in_solver, named[i].in_solver);
+            const auto [kn, kadded] = name_of.emplace(keyed[i].key, named[i].name);
+            EXPECT_EQ(kn->second, named[i].name) << name << " p=" << p << ": one key, two names";
+            const auto [nk, nadded] = key_of.emplace(named[i].name, keyed[i].key);
+            EXPECT_EQ(nk->second, keyed[i].key) << name << " p=" << p << ": one name, two keys";
+          }
+        }
+      EXPECT_GT(links, 100u);
+      EXPECT_EQ(name_of.size(), key_of.size()) << name << " p=" << p;
+    }
+  }
+  EXPECT_THROW(rp::route_link_name(0), rp::MachineError);
+}

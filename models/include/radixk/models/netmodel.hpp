@@ -3,10 +3,10 @@
 // (network/model:CM02, crosstraffic off, docs/machines.md) would time it? Without SimGrid.
 //
 // What it reproduces (docs/netmodel.md):
-//  - routes: the platform generator's own, through platforms::expected_route (every link of a
-//    route, its bandwidth, latency and sharing; a NIC that cannot bind is latency only). A link
-//    is identified by its name, so any link the platform puts on a route (a node's memory link,
-//    say) is just another constraint here.
+//  - routes: the platform generator's own, through platforms::expected_route_keys (every link
+//    of a route, its bandwidth, latency and sharing; a NIC that cannot bind is latency only). A
+//    link is identified by its key (one per platform link name), so any link the platform puts
+//    on a route (a node's memory link, say) is just another constraint here.
 //  - one message = one flow: it starts when both sides are ready (SMPI's sends are rendezvous
 //    with send-is-detached-thresh:0), spends the route latency without using bandwidth, then
 //    moves size + 16 bytes (SMPI's envelope) at its max-min share; it arrives when the last byte
@@ -39,7 +39,7 @@ namespace radixk::models {
 
 /// One link constraint of the max-min system.
 struct NetLink {
-  std::string name;
+  std::uint64_t key = 0;  ///< platforms::route_link_name(key) is its name in the platform
   double bandwidth = 0;  ///< B/s
   bool fatpipe = false;  ///< every flow may use the full bandwidth (nothing shared)
 };
@@ -52,7 +52,7 @@ struct NetRoute {
 };
 
 /// The links of one machine and allocation, and the routes between ranks (from
-/// platforms::expected_route: torus, mesh and flat networks). Routes are computed once per
+/// platforms::expected_route_keys: torus, mesh and flat networks). Routes are computed once per
 /// (source node, destination node) and numbered: every message between the same two nodes has
 /// the same route, so the solver treats them as one class (netmodel.cpp, NetSim::solve).
 class NetTopology {
@@ -78,11 +78,12 @@ public:
   const std::vector<NetLink>& links() const { return links_; }
 
 private:
-  std::uint32_t intern(const platforms::RouteLink& link);
+  std::uint32_t intern(const platforms::RouteLinkKey& link);
   platforms::Machine machine_;
   platforms::Allocation alloc_;
   std::vector<NetLink> links_;
-  std::unordered_map<std::string, std::uint32_t> ids_;
+  std::unordered_map<std::uint64_t, std::uint32_t> ids_;  // link key -> link
+  std::vector<platforms::RouteLinkKey> route_scratch_;
   std::vector<RouteInfo> routes_;
   std::vector<std::uint32_t> route_links_;
   std::unordered_map<std::uint64_t, std::uint32_t> route_of_pair_;  // (node a << 32 | node b) -> id

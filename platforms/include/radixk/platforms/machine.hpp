@@ -251,6 +251,23 @@ bool memory_can_bind(const Machine& machine, const Allocation& alloc);
 /// flat topologies; fat tree and dragonfly routes are SimGrid's own and not predicted here).
 std::vector<RouteLink> expected_route(const Machine& machine, const Allocation& alloc, std::size_t node_a,
                                       std::size_t node_b);
+
+/// A link of a route without its name: `key` identifies the link within the allocation (two
+/// links have the same key exactly when the platform gives them the same name; see
+/// route_link_name). For callers that compute millions of routes (the model engine).
+struct RouteLinkKey {
+  std::uint64_t key = 0;
+  double bandwidth = 0;  ///< B/s
+  double latency = 0;    ///< s
+  Sharing sharing = Sharing::Shared;
+  bool in_solver = true;  ///< as RouteLink::in_solver
+};
+/// expected_route(machine, alloc, node_a, node_b) with keys instead of names, appended to `out`
+/// (not cleared). Same links, same order, same figures.
+void expected_route_keys(const Machine& machine, const Allocation& alloc, std::size_t node_a, std::size_t node_b,
+                         std::vector<RouteLinkKey>& out);
+/// The platform's name of the link with this key (what expected_route calls it).
+std::string route_link_name(std::uint64_t key);
 /// Network hops (router-to-router links) between two nodes: torus/mesh distance, 0 for flat.
 std::size_t network_hops(const Allocation& alloc, std::size_t node_a, std::size_t node_b);
 
