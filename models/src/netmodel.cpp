@@ -111,16 +111,16 @@ std::size_t NetSim::post(int src, int dst, double bytes, double start) {
   f.route = route;
   f.rc = rc;
   f.remaining = bytes + opt_.envelope_bytes;
-  f.activate = std::max(start, now_) + topo_.route_info(route).latency;
+  const double activate = std::max(start, now_) + topo_.route_info(route).latency;
   const auto id = static_cast<std::uint32_t>(flows_.size());
   if (opt_.component_resolve) {
-    f.pos_begin = static_cast<std::uint32_t>(flow_pos_.size());
+    flow_pos_begin_.push_back(static_cast<std::uint32_t>(flow_pos_.size()));
     flow_pos_.resize(flow_pos_.size() + rc.link_count, 0);
     comp_.push_back(kNone);
     if (link_flows_.size() < links.size()) link_flows_.resize(links.size());
   }
   flows_.push_back(f);
-  push_start({f.activate, id, 0});
+  push_start({activate, id, 0});
   ++stats_.flows;
   return id;
 }
@@ -129,8 +129,10 @@ NetSim::RouteClass NetSim::route_class(std::uint32_t route) const {
   RouteClass rc;
   const NetTopology::RouteInfo& r = topo_.route_info(route);
   const auto& links = topo_.links();
+  if (r.link_count > std::numeric_limits<std::uint16_t>::max())
+    throw std::length_error("network model: a route of " + std::to_string(r.link_count) + " links (at most 65,535)");
   rc.link_begin = r.link_begin;
-  rc.link_count = r.link_count;
+  rc.link_count = static_cast<std::uint16_t>(r.link_count);
   // CM02: the sharing penalty is the route latency (weight-S = 0); a flow without latency keeps
   // SimGrid's initial penalty of 1.
   rc.weight = r.latency > 0 ? 1.0 / r.latency : 1.0;
@@ -263,13 +265,9 @@ void NetSim::solve(const std::vector<std::uint32_t>& set, bool full) {
   sl_flows_.resize(pos);
   for (std::uint32_t i = 0; i < nc; ++i)
     for (std::uint32_t j = sf_off_[i]; j < sf_off_[i + 1]; ++j) sl_flows_[sl_[sf_links_[j]].fill++] = i;
-  struct Key {
-    double level;
-    std::uint32_t link, stamp;
-    bool operator>(const Key& o) const { return level > o.level || (level == o.level && link > o.link); }
-  };
-  std::vector<Key> heap;
-  heap.reserve(m);
+  using Key = LevelKey;
+  std::vector<Key>& heap = heap_;
+  heap.clear();
   auto key_of = [&](const LinkState& L) { return std::max(L.remaining, 0.0) / L.usage; };
   for (std::uint32_t l = 0; l < m; ++l) {
     LinkState& L = sl_[l];
@@ -285,17 +283,12 @@ void NetSim::solve(const std::vector<std::uint32_t>& set, bool full) {
     } else {
       for (auto* q = b; q != e; ++q) L.usage += sf_weight_[*q] * sf_count_[*q];
     }
-    if (L.usage > 0) heap.push_back({key_of(L), l, L.stamp});
+    if (L.usage > 0) heap.push_back({key_of(L), l});
   }
   std::make_heap(heap.begin(), heap.end(), std::greater<>());
-  auto push = [&](std::uint32_t l) {
-    LinkState& L = sl_[l];
-    if (L.unfixed == 0 || !(L.usage > 0)) return;
-    heap.push_back({key_of(L), l, ++L.stamp});
-    std::push_heap(heap.begin(), heap.end(), std::greater<>());
-  };
   // Bounded flows in the order their bound is reached.
-  std::vector<std::pair<double, std::uint32_t>> bounded;
+  auto& bounded = bounded_;
+  bounded.clear();
   for (std::uint32_t i = 0; i < nc; ++i)
     if (sf_bound_[i] > 0) bounded.emplace_back(sf_bound_[i] / sf_weight_[i], i);
   std::sort(bounded.begin(), bounded.end());
@@ -328,16 +321,28 @@ void NetSim::solve(const std::vector<std::uint32_t>& set, bool full) {
   while (!heap.empty()) {
     const Key top = heap.front();
     LinkState& L = sl_[top.link];
-    if (top.stamp != L.stamp || L.unfixed == 0 || !(L.usage > 0)) {
+    if (L.unfixed == 0 || !(L.usage > 0)) {  // nothing left to fix on it
       std::pop_heap(heap.begin(), heap.end(), std::greater<>());
       heap.pop_back();
       continue;
     }
     const double level = key_of(L);
     if (level > top.level * (1 + 1e-12)) {
-      std::pop_heap(heap.begin(), heap.end(), std::greater<>());
-      heap.pop_back();
-      push(top.link);
+      // Re-key in place: the top's new level sifts down (one pass instead of a pop and a push;
+      // the valid entries and their order are the same).
+      heap.front().level = level;
+      const std::size_t hn = heap.size();
+      std::size_t at = 0;
+      const Key moving = heap.front();
+      for (;;) {
+        std::size_t child = 2 * at + 1;
+        if (child >= hn) break;
+        if (child + 1 < hn && heap[child] > heap[child + 1]) ++child;
+        if (!(moving > heap[child])) break;
+        heap[at] = heap[child];
+        at = child;
+      }
+      heap[at] = moving;
       continue;
     }
     while (next_bound < bounded.size() && sf_fixed_[bounded[next_bound].second]) ++next_bound;
@@ -522,7 +527,7 @@ bool NetSim::step(std::vector<Completion>& done) {
               }
             }
           }
-          flow_pos_[fl.pos_begin + i] = static_cast<std::uint32_t>(on.size());
+          flow_pos_[flow_pos_begin_[f] + i] = static_cast<std::uint32_t>(on.size());
           on.push_back(f);
         }
       }
@@ -544,13 +549,13 @@ bool NetSim::step(std::vector<Completion>& done) {
         for (std::uint32_t i = 0; i < hops_of(fl); ++i) {
           const std::uint32_t l = links_of(fl)[i];
           auto& on = link_flows_[l];
-          const std::uint32_t at = flow_pos_[fl.pos_begin + i], moved = on.back();
+          const std::uint32_t at = flow_pos_[flow_pos_begin_[e.flow] + i], moved = on.back();
           on[at] = moved;
           on.pop_back();
           if (moved != e.flow) {
             const Flow& mf = flows_[moved];
             for (std::uint32_t j = 0; j < hops_of(mf); ++j)
-              if (links_of(mf)[j] == l) flow_pos_[mf.pos_begin + j] = at;
+              if (links_of(mf)[j] == l) flow_pos_[flow_pos_begin_[moved] + j] = at;
           }
         }
         note_change(e.flow, comp_[e.flow]);

@@ -31,6 +31,7 @@
 #include <cstdint>
 #include <string>
 #include <unordered_map>
+#include <utility>
 #include <vector>
 
 #include "radixk/platforms/machine.hpp"
@@ -151,23 +152,24 @@ private:
   /// What the solver needs of a route (the same for every flow on it); each flow keeps a copy,
   /// so that a solve reads a flow and its route's links and nothing per route.
   struct RouteClass {
-    std::uint32_t link_begin = 0, link_count = 0;  ///< in topology.route_links()
     double weight = 1;  ///< 1 / penalty (CM02: penalty = route latency)
     double bound = -1;
+    std::uint32_t link_begin = 0;  ///< in topology.route_links()
+    std::uint16_t link_count = 0;
     bool bound_matters = false;
   };
-  struct Flow {
-    std::uint32_t route = 0;  ///< NetTopology route id
-    std::uint32_t version = 0;
-    std::uint32_t active_index = 0;
-    std::uint32_t pos_begin = 0;  ///< component_resolve: its entries in flow_pos_
+  // One cache line: a solve reads every active flow, in no particular order.
+  struct alignas(64) Flow {
     RouteClass rc;
     double remaining = 0;  ///< bytes
     double rate = 0;       ///< B/s
     double updated = 0;    ///< time `remaining` refers to
-    double activate = 0;  ///< start + latency
+    std::uint32_t route = 0;  ///< NetTopology route id
+    std::uint32_t version = 0;
+    std::uint32_t active_index = 0;
     State state = State::Waiting;
   };
+  static_assert(sizeof(Flow) == 64, "a flow is one cache line");
   struct Event {
     double time;
     std::uint32_t flow;
@@ -203,7 +205,7 @@ private:
   // Solver scratch (kept to avoid reallocating): active flows and their links renumbered.
   struct LinkState {
     double remaining = 0, usage = 0;
-    std::uint32_t unfixed = 0, off = 0, fill = 0, stamp = 0, next = 0;
+    std::uint32_t unfixed = 0, off = 0, fill = 0, next = 0;
     bool fatpipe = false;
   };
   // The solve works on route classes (active flows with the same route: same links, weight and
@@ -214,9 +216,17 @@ private:
   std::vector<std::uint32_t> sf_off_, sf_links_, sl_global_, sl_flows_, local_of_, class_of_route_, sf_first_,
       flow_class_;
   std::vector<LinkState> sl_;
+  struct LevelKey {  // a link's entry (its only one) in the solve's heap of levels
+    double level;
+    std::uint32_t link;
+    bool operator>(const LevelKey& o) const { return level > o.level || (level == o.level && link > o.link); }
+  };
+  std::vector<LevelKey> heap_;
+  std::vector<std::pair<double, std::uint32_t>> bounded_;  // bounded classes by the level their bound is reached
   std::vector<double> wsum_;  // per link: sum of the weights of its active flows
   // component_resolve: active flows per link, components of the last solves, BFS marks.
   std::vector<std::vector<std::uint32_t>> link_flows_;
+  std::vector<std::uint32_t> flow_pos_begin_;  // per flow: its entries in flow_pos_
   std::vector<std::uint32_t> flow_pos_, comp_, comp_size_, comp_changes_, comp_queue_, mark_flow_, mark_link_;
   std::vector<std::vector<std::uint32_t>> comp_seeds_;
   std::vector<char> comp_queued_;
