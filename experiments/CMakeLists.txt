@@ -84,3 +84,10 @@ set_tests_properties(experiments.placement PROPERTIES LABELS "experiments" TIMEO
 add_test(NAME experiments.node_report
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tests/test_node_report.py)
 set_tests_properties(experiments.node_report PROPERTIES LABELS "experiments" TIMEOUT 60)
+
+# confirm.py (issue 13, item 6): from hand-written model and SMPI results, the plan (which
+# cells' best two k are close enough to run with SMPI), the per-placement comparison, Table 1
+# in full, and its errors before anything runs. No simulator. ~2 s.
+add_test(NAME experiments.confirm
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tests/test_confirm.py)
+set_tests_properties(experiments.confirm PROPERTIES LABELS "experiments" TIMEOUT 60)

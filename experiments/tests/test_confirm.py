@@ -1,0 +1,108 @@
+#!/usr/bin/python3
+"""Test of experiments/confirm.py (issue 13, item 6), without a simulator.
+
+Hand-written results folders stand in for study 1's model and SMPI runs. The model's grid has
+two cells at p = 4,096 (two placements each): intrepid 8 MP, whose best two k (128 and 64: 4.9%
+apart) qualify, and jaguar 8 MP (19.7% apart), which does not. Checked: the plan
+(--list) runs exactly the qualifying cell's two k at placement 1; with SMPI records for them
+(placement 1: k = 64 faster, so the engines order the two k differently) the report gives each
+error, "differs", SMPI's gap, and SMPI's choice (64) in Table 1's confirmed column; Table 1 has
+every cell of the paper's tables; --engine model and a missing model folder are refused
+before anything runs.
+"""
+import json
+import os
+import subprocess
+import sys
+import tempfile
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+EXP = os.path.dirname(HERE)
+SCRIPT = os.path.join(EXP, "confirm.py")
+sys.path.insert(0, EXP)
+
+from radixk_exp import paper, sweep  # noqa: E402
+
+
+def rec(pt, total):
+    return {"key": sweep.point_key(pt), "status": "ok", "point": pt, "wall_s": 1.0,
+            "records": [{"ok": True, "total_s": total, "overlap_O": 0.1, "compression_ratio": 2.0, "ks": [pt["k"]]}]}
+
+
+def write(folder, recs):
+    os.makedirs(folder, exist_ok=True)
+    with open(os.path.join(folder, "results.jsonl"), "w") as f:
+        for r in recs:
+            f.write(json.dumps(r) + "\n")
+
+
+def point(m, k, seed, engine=None):
+    pt = {"machine": m, "procs": 4096, "megapixels": 8, "k": k, "lb": "off", "seed": seed, "payload": "modeled"}
+    if engine:
+        pt["engine"] = engine
+    return pt
+
+
+def run(*args):
+    return subprocess.run([sys.executable, SCRIPT] + list(args), capture_output=True, text=True)
+
+
+def main():
+    fails = []
+
+    def check(cond, what):
+        if not cond:
+            fails.append(what)
+
+    with tempfile.TemporaryDirectory() as tmp:
+        model, smpi_study, out = (os.path.join(tmp, d) for d in ("model", "ktune", "confirm"))
+        slow = {2: 30.0, 4: 25.0, 8: 20.0, 16: 16.0, 32: 13.0}  # every k of the sweep, so Table 1 has the cell
+        times = {"intrepid": {**slow, 128: 10.0, 64: 10.5}, "jaguar": {**slow, 128: 10.0, 64: 12.0}}
+        recs = []
+        for m, byk in times.items():
+            for k, t in byk.items():
+                for s in (1, 2):
+                    recs.append(rec(point(m, k, s, "model"), (t + 0.1 * s) * 1e-3))
+        write(model, recs)
+        write(smpi_study, [])
+        common = ["--model", model, "--smpi-study", smpi_study, "--out", out, "--procs", "4096", "--sizes", "8"]
+        p = run(*common, "--list")
+        check(p.returncode == 0, "--list exits 0: " + p.stderr)
+        lines = [l for l in p.stdout.splitlines() if "p=4096" in l]
+        check(len(lines) == 2, "the plan has both cells: %r" % p.stdout)
+        check(any(l.startswith("intrepid") and "128,64" in l and "+4.93%" in l and l.rstrip().endswith("run")
+                  for l in lines), "intrepid 8 MP qualifies (4.9%%): %r" % lines)
+        check(any(l.startswith("jaguar") and "+19.70%" in l and not l.rstrip().endswith("run") for l in lines),
+              "jaguar 8 MP (19.7%%) does not: %r" % lines)
+        check("2 SMPI simulations planned" in p.stdout, "two SMPI runs planned: %r" % p.stdout)
+
+        # SMPI at placement 1: k = 64 faster than 128 (the model says the opposite there).
+        write(out, [rec(point("intrepid", 128, 1), 10.5e-3), rec(point("intrepid", 64, 1), 10.0e-3)])
+        p = run(*common, "--report-only")
+        check(p.returncode == 0, "--report-only exits 0: " + p.stderr)
+        rep = open(os.path.join(out, "report.md")).read()
+        # model at placement 1: 128 -> 10.1 ms, 64 -> 10.6 ms
+        check("| intrepid | 4096 | 8 | 1 | 128 | 10.5000 | 10.1000 | -3.81% | **differs** | +5.00% |" in rep,
+              "k = 128 row with error, order and SMPI gap")
+        check("| intrepid | 4096 | 8 | 1 | 64 | 10.0000 | 10.6000 | +6.00% |" in rep, "k = 64 row")
+        check("the two k in the same order in 0 of 1 complete pairs" in rep, "pair count")
+        ptab = paper.load_tables()
+        table = [l for l in rep.split("## Table 1 in full")[1].splitlines() if l.startswith("| ") and "|---" not in l]
+        check(len(table) - 1 == sum(len(v) for v in ptab.values()), "Table 1 has every row of the paper's tables")
+        row = next((l for l in table if l.startswith("| intrepid | 4096 |")), "")
+        cells = [c.strip() for c in row.split("|")[3:-1]]
+        check(len(cells) == 4 and cells[1].endswith("/ 64"), "8 MP cell: SMPI's choice 64 confirmed: %r" % row)
+        check("128 (2)" in cells[1], "8 MP cell: the model's target 128 on 2 placements: %r" % row)
+
+        p = run(*common, "--engine", "model", "--list")
+        check(p.returncode != 0 and "--engine model" in p.stderr, "--engine model refused: " + p.stderr)
+        p = run("--model", os.path.join(tmp, "nothing"), "--out", out, "--list")
+        check(p.returncode != 0 and "ktune.py --engine model" in p.stderr, "missing model folder: " + p.stderr)
+    for f in fails:
+        print("FAIL:", f)
+    print("confirm: %s" % ("FAIL" if fails else "ok"))
+    return 1 if fails else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
