@@ -212,7 +212,9 @@ void NetSim::solve(const std::vector<std::uint32_t>& set, bool full) {
   flow_class_.resize(n);
   sf_first_.clear();
   sf_count_.clear();
+  constexpr std::size_t kAhead = 8;  // active flows lie anywhere in flows_: fetch a few ahead
   for (std::size_t i = 0; i < n; ++i) {
+    if (i + kAhead < n) __builtin_prefetch(&flows_[set[i + kAhead]]);
     Flow& fl = flows_[set[i]];
     advance(fl);
     std::uint32_t& c = class_of_route_[fl.route];
@@ -234,6 +236,7 @@ void NetSim::solve(const std::vector<std::uint32_t>& set, bool full) {
   sl_global_.clear();
   const std::uint32_t* all_links = topo_.route_links().data();
   for (std::size_t c = 0; c < nc; ++c) {
+    if (c + kAhead < nc) __builtin_prefetch(all_links + flows_[sf_first_[c + kAhead]].rc.link_begin);
     const Flow& first = flows_[sf_first_[c]];  // the class's first flow: its route and route data
     const RouteClass& rc = first.rc;
     class_of_route_[first.route] = kNone;
@@ -368,6 +371,7 @@ void NetSim::solve(const std::vector<std::uint32_t>& set, bool full) {
   }
   if (full) ends_.clear();
   for (std::size_t i = 0; i < n; ++i) {
+    if (i + kAhead < n) __builtin_prefetch(&flows_[set[i + kAhead]]);
     Flow& fl = flows_[set[i]];
     fl.rate = sf_rate_[flow_class_[i]];
     ++fl.version;
