@@ -205,7 +205,8 @@ std::size_t ModelWorld::ChanHash::operator()(const ChanKey& k) const noexcept {
   h = h * 0x9E3779B97F4A7C15ull ^ static_cast<std::uint32_t>(k.src);
   h = h * 0x9E3779B97F4A7C15ull ^ static_cast<std::uint32_t>(k.tag);
   h ^= h >> 29;
-  return static_cast<std::size_t>(h * 0xBF58476D1CE4E5B9ull);
+  h *= 0xBF58476D1CE4E5B9ull;
+  return static_cast<std::size_t>(h ^ (h >> 32));  // FlatMap takes the low bits
 }
 
 ModelWorld::ModelWorld(NetTopology& topology, int p, EngineOptions options)
@@ -253,25 +254,24 @@ void ModelWorld::free_req(std::uint32_t id) {
 }
 
 void ModelWorld::post(std::uint32_t id, ChanKey key, bool is_send) {
-  auto it = chans_.find(key);
-  if (it != chans_.end() && it->second.sends != is_send) {  // the oldest unmatched partner
-    Chan& c = it->second;
-    const std::uint32_t other = c.head;
-    c.head = reqs_[other].next;
+  Chan* c = chans_.find(key);
+  if (c && c->sends != is_send) {  // the oldest unmatched partner
+    const std::uint32_t other = c->head;
+    c->head = reqs_[other].next;
     reqs_[other].next = kNone;
-    if (c.head == kNone) chans_.erase(it);
+    if (c->head == kNone) chans_.erase(c);
     if (is_send)
       match(id, other);
     else
       match(other, id);
     return;
   }
-  if (it == chans_.end()) {
-    chans_.emplace(key, Chan{id, id, is_send});
+  if (!c) {
+    chans_.try_emplace(key, Chan{id, id, is_send});
     return;
   }
-  reqs_[it->second.tail].next = id;
-  it->second.tail = id;
+  reqs_[c->tail].next = id;
+  c->tail = id;
 }
 
 void ModelWorld::match(std::uint32_t s, std::uint32_t r) {

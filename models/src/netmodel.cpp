@@ -36,8 +36,8 @@ std::uint32_t NetTopology::route_id(int rank_a, int rank_b) {
   const int na = alloc_.node_of_rank(rank_a), nb = alloc_.node_of_rank(rank_b);
   const std::uint64_t key = (static_cast<std::uint64_t>(static_cast<std::uint32_t>(na)) << 32) |
                             static_cast<std::uint32_t>(nb);
-  auto [it, added] = route_of_pair_.try_emplace(key, static_cast<std::uint32_t>(routes_.size()));
-  if (!added) return it->second;
+  auto [id, added] = route_of_pair_.try_emplace(key, static_cast<std::uint32_t>(routes_.size()));
+  if (!added) return *id;
   if (routes_.size() >= std::numeric_limits<std::uint32_t>::max())
     throw std::length_error("network model: too many routes (at most 2^32 - 1)");
   RouteInfo r;
@@ -52,7 +52,7 @@ std::uint32_t NetTopology::route_id(int rank_a, int rank_b) {
   }
   r.link_count = static_cast<std::uint32_t>(route_links_.size()) - r.link_begin;
   routes_.push_back(r);
-  return it->second;
+  return *id;
 }
 
 NetRoute NetTopology::route(int rank_a, int rank_b) {

@@ -32,6 +32,7 @@
 #include <vector>
 
 #include "radixk/config.hpp"
+#include "radixk/models/flat_map.hpp"
 #include "radixk/models/netmodel.hpp"
 #include "radixk/task.hpp"
 #include "radixk/transport.hpp"
@@ -246,7 +247,7 @@ class ModelWorld {
   std::vector<Req> reqs_;
   std::uint32_t free_ = ModelTransport::kNone;
   std::size_t live_reqs_ = 0;
-  std::unordered_map<ChanKey, Chan, ChanHash> chans_;
+  FlatMap<ChanKey, Chan, ChanHash> chans_;  // unmatched requests per channel
   std::vector<std::uint32_t> flow_send_;  // flow id -> its send request
   std::deque<ModelTransport*> ready_;
   std::vector<int> touched_;  // ranks whose waits a step satisfied

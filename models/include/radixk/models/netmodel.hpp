@@ -34,6 +34,7 @@
 #include <utility>
 #include <vector>
 
+#include "radixk/models/flat_map.hpp"
 #include "radixk/platforms/machine.hpp"
 
 namespace radixk::models {
@@ -87,7 +88,14 @@ private:
   std::vector<platforms::RouteLinkKey> route_scratch_;
   std::vector<RouteInfo> routes_;
   std::vector<std::uint32_t> route_links_;
-  std::unordered_map<std::uint64_t, std::uint32_t> route_of_pair_;  // (node a << 32 | node b) -> id
+  struct PairHash {
+    std::size_t operator()(std::uint64_t x) const noexcept {  // splitmix64's finalizer
+      x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
+      x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
+      return static_cast<std::size_t>(x ^ (x >> 31));
+    }
+  };
+  FlatMap<std::uint64_t, std::uint32_t, PairHash> route_of_pair_;  // (node a << 32 | node b) -> id
 };
 
 struct NetModelOptions {
