@@ -59,12 +59,12 @@ def shown(path):
 
 def ok_records(path):
     """{key: record} of the successful records of a results file, keyed by the
-    point without its engine (so that a model engine's record of a point meets
+    point without the engine's own options (so that a model engine's record of a point meets
     the SMPI record of the same point)."""
     out = {}
     for r in sweep.read_results(path).values():
         if r.get("status") == "ok" and r.get("records"):
-            out[sweep.point_key({k: v for k, v in r["point"].items() if k != "engine"})] = r
+            out[sweep.point_key(sweep.without_engine(r["point"]))] = r
     return out
 
 

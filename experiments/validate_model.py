@@ -117,12 +117,9 @@ def build_grid(machines, procs_by_machine, sizes, kvals, seeds, volume_seeds, wo
     return pts
 
 
-MODEL_ONLY = ("engine", "model_resolve_fraction")  # options that say how the model runs, not what is simulated
-
-
 def with_engine(pt, engine, extra=None):
     """The point as `engine` runs it; `extra`: the model's own options (e.g. model_resolve_fraction)."""
-    q = {k: v for k, v in pt.items() if k not in MODEL_ONLY}
+    q = sweep.without_engine(pt)
     q["engine"] = engine
     if extra:
         q.update(extra)
@@ -131,7 +128,7 @@ def with_engine(pt, engine, extra=None):
 
 def bare(pt):
     """The point's options without "engine" and the model's own options (SMPI's when they are absent)."""
-    return sweep.canonical({k: v for k, v in pt.items() if k not in MODEL_ONLY})
+    return sweep.canonical(sweep.without_engine(pt))
 
 
 def weight(pt):

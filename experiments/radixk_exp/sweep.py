@@ -156,6 +156,17 @@ def canonical(point):
     return json.dumps(clean, sort_keys=True, separators=(",", ":"))
 
 
+# Options that say how the model engine runs, not what is simulated: a point without them is
+# the same simulation for either engine (validate_model.py and node_report.py match SMPI and
+# model records of one point by it).
+ENGINE_OPTIONS = ("engine", "model_resolve_fraction")
+
+
+def without_engine(point):
+    """The point's options without the engine's own (ENGINE_OPTIONS)."""
+    return {k: v for k, v in point.items() if k not in ENGINE_OPTIONS}
+
+
 def point_key(point):
     """Stable 16-hex-digit key of a run point (SHA-1 of its canonical JSON)."""
     return hashlib.sha1(canonical(point).encode("utf-8")).hexdigest()[:16]
