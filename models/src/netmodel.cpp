@@ -27,9 +27,9 @@ NetTopology::NetTopology(const rp::Machine& machine, const rp::Allocation& alloc
 }
 
 std::uint32_t NetTopology::intern(const rp::RouteLinkKey& link) {
-  auto [it, added] = ids_.try_emplace(link.key, static_cast<std::uint32_t>(links_.size()));
+  auto [id, added] = ids_.try_emplace(link.key, static_cast<std::uint32_t>(links_.size()));
   if (added) links_.push_back({link.key, link.bandwidth, link.sharing == rp::Sharing::FatPipe});
-  return it->second;
+  return *id;
 }
 
 std::uint32_t NetTopology::route_id(int rank_a, int rank_b) {

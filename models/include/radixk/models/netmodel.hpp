@@ -30,7 +30,6 @@
 #include <cstddef>
 #include <cstdint>
 #include <string>
-#include <unordered_map>
 #include <utility>
 #include <vector>
 
@@ -84,18 +83,18 @@ private:
   platforms::Machine machine_;
   platforms::Allocation alloc_;
   std::vector<NetLink> links_;
-  std::unordered_map<std::uint64_t, std::uint32_t> ids_;  // link key -> link
-  std::vector<platforms::RouteLinkKey> route_scratch_;
-  std::vector<RouteInfo> routes_;
-  std::vector<std::uint32_t> route_links_;
-  struct PairHash {
+  struct KeyHash {
     std::size_t operator()(std::uint64_t x) const noexcept {  // splitmix64's finalizer
       x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
       x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
       return static_cast<std::size_t>(x ^ (x >> 31));
     }
   };
-  FlatMap<std::uint64_t, std::uint32_t, PairHash> route_of_pair_;  // (node a << 32 | node b) -> id
+  FlatMap<std::uint64_t, std::uint32_t, KeyHash> ids_;  // link key -> link (looked up per link of every new route)
+  std::vector<platforms::RouteLinkKey> route_scratch_;
+  std::vector<RouteInfo> routes_;
+  std::vector<std::uint32_t> route_links_;
+  FlatMap<std::uint64_t, std::uint32_t, KeyHash> route_of_pair_;  // (node a << 32 | node b) -> id
 };
 
 struct NetModelOptions {
