@@ -1,6 +1,14 @@
 # End-to-end runs of radixk-serial (label "sim").
 set(serial $<TARGET_FILE:radixk-serial>)
 set(fail_script ${CMAKE_CURRENT_SOURCE_DIR}/expect_fail.sh)
+# Every MPI test runs mpiexec through a wrapper that gives the job its own TMPDIR (Open MPI's
+# shared session folder races between concurrent jobs; see mpiexec_isolated.sh.in).
+if(MPIEXEC_EXECUTABLE)
+  configure_file(mpiexec_isolated.sh.in ${CMAKE_CURRENT_BINARY_DIR}/mpiexec_isolated.sh @ONLY
+                 FILE_PERMISSIONS OWNER_READ OWNER_WRITE OWNER_EXECUTE GROUP_READ GROUP_EXECUTE WORLD_READ
+                                  WORLD_EXECUTE)
+  set(mpiexec ${CMAKE_CURRENT_BINARY_DIR}/mpiexec_isolated.sh)
+endif()
 
 # Encoded compositing equals the serial raster reference, in every format,
 # for odd sizes, several boxes, random orders, empty ranks, several batches.
@@ -64,7 +72,7 @@ if(TARGET radixk-run)
       endif()
       foreach(lb off on)
         add_test(NAME mpi_np${np}_${alg}_lb${lb}
-                 COMMAND ${MPIEXEC_EXECUTABLE} ${MPIEXEC_NUMPROC_FLAG} ${np} --oversubscribe
+                 COMMAND ${mpiexec} ${MPIEXEC_NUMPROC_FLAG} ${np} --oversubscribe
                          $<TARGET_FILE:radixk-run> --algorithm ${alg} ${kopt} --lb ${lb} --seed ${np} ${run_common})
         set_tests_properties(mpi_np${np}_${alg}_lb${lb} PROPERTIES LABELS mpi
                              ENVIRONMENT "OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1")
@@ -74,7 +82,7 @@ if(TARGET radixk-run)
   # Every pixel format, and a k list, at np 4.
   foreach(fmt rgba8 rgbaz32f)
     add_test(NAME mpi_np4_${fmt}
-             COMMAND ${MPIEXEC_EXECUTABLE} ${MPIEXEC_NUMPROC_FLAG} 4 --oversubscribe $<TARGET_FILE:radixk-run>
+             COMMAND ${mpiexec} ${MPIEXEC_NUMPROC_FLAG} 4 --oversubscribe $<TARGET_FILE:radixk-run>
                      --format ${fmt} --k 2,2 --lb on ${run_common})
     set_tests_properties(mpi_np4_${fmt} PROPERTIES LABELS mpi
                          ENVIRONMENT "OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1")
@@ -98,7 +106,7 @@ if(TARGET radixk-run)
   set(pat_run_bad_auto "table")
   foreach(case klist k1 kbig ktarget alg machine out auto)
     add_test(NAME mpi_rejects_${case}
-             COMMAND sh ${fail_script} "${pat_run_bad_${case}}" ${MPIEXEC_EXECUTABLE} ${MPIEXEC_NUMPROC_FLAG} 4
+             COMMAND sh ${fail_script} "${pat_run_bad_${case}}" ${mpiexec} ${MPIEXEC_NUMPROC_FLAG} 4
                      --oversubscribe $<TARGET_FILE:radixk-run> --width 16 --height 16 ${run_bad_${case}})
     set_tests_properties(mpi_rejects_${case} PROPERTIES LABELS mpi
                          ENVIRONMENT "OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1")
@@ -157,7 +165,7 @@ if(TARGET radixk-run)
       set(kopt)  # k = 2 always: another --k is refused
     endif()
     add_test(NAME mpi_np3_${alg}_bounded_receive
-             COMMAND ${MPIEXEC_EXECUTABLE} ${MPIEXEC_NUMPROC_FLAG} 3 --oversubscribe $<TARGET_FILE:radixk-run>
+             COMMAND ${mpiexec} ${MPIEXEC_NUMPROC_FLAG} 3 --oversubscribe $<TARGET_FILE:radixk-run>
                      --algorithm ${alg} ${kopt} --lb on --receive bounded:256 ${run_common})
     set_tests_properties(mpi_np3_${alg}_bounded_receive PROPERTIES LABELS mpi
                          ENVIRONMENT "OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1")
@@ -212,13 +220,13 @@ if(TARGET radixk-run)
     string(SUBSTRING "${c}" ${colon} -1 extra)
     separate_arguments(extra)
     add_test(NAME mpi_volume_np${np}_${i}
-             COMMAND ${MPIEXEC_EXECUTABLE} ${MPIEXEC_NUMPROC_FLAG} ${np} --oversubscribe $<TARGET_FILE:radixk-run>
+             COMMAND ${mpiexec} ${MPIEXEC_NUMPROC_FLAG} ${np} --oversubscribe $<TARGET_FILE:radixk-run>
                      ${extra} ${volume_common})
     set_tests_properties(mpi_volume_np${np}_${i} PROPERTIES LABELS mpi
                          ENVIRONMENT "OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1")
   endforeach()
   add_test(NAME mpi_volume_rejects_order
-           COMMAND sh ${fail_script} "kd blocks" ${MPIEXEC_EXECUTABLE} ${MPIEXEC_NUMPROC_FLAG} 2 --oversubscribe
+           COMMAND sh ${fail_script} "kd blocks" ${mpiexec} ${MPIEXEC_NUMPROC_FLAG} 2 --oversubscribe
                    $<TARGET_FILE:radixk-run> --workload volume --volume 16 --width 16 --height 16 --order random)
   set_tests_properties(mpi_volume_rejects_order PROPERTIES LABELS mpi
                        ENVIRONMENT "OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1")
@@ -255,7 +263,7 @@ if(TARGET radixk-run)
           set(il_k)  # direct-send takes no --k
         endif()
         add_test(NAME mpi_np${np}_${alg}_interlace${b}
-                 COMMAND ${MPIEXEC_EXECUTABLE} ${MPIEXEC_NUMPROC_FLAG} ${np} --oversubscribe
+                 COMMAND ${mpiexec} ${MPIEXEC_NUMPROC_FLAG} ${np} --oversubscribe
                          $<TARGET_FILE:radixk-run> --algorithm ${alg} ${il_k} --lb off --interlace rows:${b}
                          --seed ${np} ${il_common})
         set_tests_properties(mpi_np${np}_${alg}_interlace${b} PROPERTIES LABELS mpi
@@ -271,7 +279,7 @@ if(TARGET radixk-run)
   foreach(case np3_height np4_rgba8_bounded np4_volume)
     string(REGEX MATCH "^np([0-9]+)" _ ${case})
     add_test(NAME mpi_interlace_${case}
-             COMMAND ${MPIEXEC_EXECUTABLE} ${MPIEXEC_NUMPROC_FLAG} ${CMAKE_MATCH_1} --oversubscribe
+             COMMAND ${mpiexec} ${MPIEXEC_NUMPROC_FLAG} ${CMAKE_MATCH_1} --oversubscribe
                      $<TARGET_FILE:radixk-run> --lb off ${il_extra_${case}})
     set_tests_properties(mpi_interlace_${case} PROPERTIES LABELS mpi
                          ENVIRONMENT "OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1")
@@ -291,7 +299,7 @@ if(TARGET radixk-run)
   set(pat_il_bad_lb_auto "use --lb off with --interlace")
   foreach(case zero tall garbage kind lb_on lb_auto)
     add_test(NAME mpi_rejects_interlace_${case}
-             COMMAND sh ${fail_script} "${pat_il_bad_${case}}" ${MPIEXEC_EXECUTABLE} ${MPIEXEC_NUMPROC_FLAG} 2
+             COMMAND sh ${fail_script} "${pat_il_bad_${case}}" ${mpiexec} ${MPIEXEC_NUMPROC_FLAG} 2
                      --oversubscribe $<TARGET_FILE:radixk-run> --width 16 --height 16 --k 2 ${il_bad_${case}})
     set_tests_properties(mpi_rejects_interlace_${case} PROPERTIES LABELS mpi
                          ENVIRONMENT "OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1")
@@ -377,7 +385,7 @@ foreach(case ${run_cases})
   endif()
   if(TARGET radixk-run)
     add_test(NAME mpi_rejects_${case}
-             COMMAND sh ${fail_script} "${pat_run_${case}}" ${MPIEXEC_EXECUTABLE} ${MPIEXEC_NUMPROC_FLAG} 3
+             COMMAND sh ${fail_script} "${pat_run_${case}}" ${mpiexec} ${MPIEXEC_NUMPROC_FLAG} 3
                      $<TARGET_FILE:radixk-run> --quiet ${size} ${bad_run_${case}})
     set_tests_properties(mpi_rejects_${case} PROPERTIES LABELS mpi TIMEOUT 120 ENVIRONMENT "${ompi_env}")
   endif()
@@ -390,7 +398,7 @@ foreach(case ${run_cases})
 endforeach()
 if(TARGET radixk-run)
   add_test(NAME mpi_late_write_failure_ends_all_ranks
-           COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/late_write_fails.sh mpi ${MPIEXEC_EXECUTABLE} $<TARGET_FILE:radixk-run>)
+           COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/late_write_fails.sh mpi ${mpiexec} $<TARGET_FILE:radixk-run>)
   set_tests_properties(mpi_late_write_failure_ends_all_ranks PROPERTIES LABELS mpi TIMEOUT 120
                        ENVIRONMENT "${ompi_env}")
 endif()
@@ -458,13 +466,13 @@ if(TARGET radixk-run)
   set(run_env "OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1;OMPI_MCA_rmaps_base_oversubscribe=1")
   foreach(fmt rgba32f rgba8 rgbaz32f)
     add_test(NAME mpi_inputs_roundtrip_${fmt}
-             COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/inputs_roundtrip.sh ${MPIEXEC_EXECUTABLE} $<TARGET_FILE:radixk-run>
+             COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/inputs_roundtrip.sh ${mpiexec} $<TARGET_FILE:radixk-run>
                      ${CMAKE_CURRENT_BINARY_DIR}/inputs-roundtrip-${fmt} ${fmt})
     set_tests_properties(mpi_inputs_roundtrip_${fmt} PROPERTIES LABELS mpi ENVIRONMENT "${run_env}")
   endforeach()
   set(bad_dir ${CMAKE_CURRENT_BINARY_DIR}/bad-inputs)
   add_test(NAME mpi_inputs_make_bad
-           COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/make_bad_inputs.sh ${MPIEXEC_EXECUTABLE} $<TARGET_FILE:radixk-run> ${bad_dir})
+           COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/make_bad_inputs.sh ${mpiexec} $<TARGET_FILE:radixk-run> ${bad_dir})
   set_tests_properties(mpi_inputs_make_bad PROPERTIES LABELS mpi ENVIRONMENT "${run_env}" FIXTURES_SETUP bad_inputs)
   # case: ranks, folder (under bad_dir), extra options, pattern of the error
   set(f1 "input-rank000001\\.exr")
@@ -489,7 +497,7 @@ if(TARGET radixk-run)
     list(GET parts 3 pattern)
     separate_arguments(extra)
     add_test(NAME mpi_inputs_rejects_${case}
-             COMMAND sh ${fail_script} "${pattern}" ${MPIEXEC_EXECUTABLE} ${MPIEXEC_NUMPROC_FLAG} ${np} --oversubscribe
+             COMMAND sh ${fail_script} "${pattern}" ${mpiexec} ${MPIEXEC_NUMPROC_FLAG} ${np} --oversubscribe
                      $<TARGET_FILE:radixk-run> --inputs ${bad_dir}/${folder} --k 3 ${extra})
     set_tests_properties(mpi_inputs_rejects_${case} PROPERTIES LABELS mpi ENVIRONMENT "${run_env}"
                          FIXTURES_REQUIRED bad_inputs)
@@ -504,14 +512,14 @@ if(TARGET radixk-run)
     list(GET parts 1 pattern)
     separate_arguments(extra)
     add_test(NAME mpi_rejects_${case}_option
-             COMMAND sh ${fail_script} "${pattern}" ${MPIEXEC_EXECUTABLE} ${MPIEXEC_NUMPROC_FLAG} 2 --oversubscribe
+             COMMAND sh ${fail_script} "${pattern}" ${mpiexec} ${MPIEXEC_NUMPROC_FLAG} 2 --oversubscribe
                      $<TARGET_FILE:radixk-run> --width 16 --height 16 ${extra})
     set_tests_properties(mpi_rejects_${case}_option PROPERTIES LABELS mpi ENVIRONMENT "${run_env}")
   endforeach()
 endif()
 if(TARGET radixk-run)
   add_test(NAME mpi_buffers_reused_across_frames
-           COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/buffers_reused.sh ${MPIEXEC_EXECUTABLE} $<TARGET_FILE:radixk-run>
+           COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/buffers_reused.sh ${mpiexec} $<TARGET_FILE:radixk-run>
                    ${CMAKE_CURRENT_BINARY_DIR}/buffers-reused)
   set_tests_properties(mpi_buffers_reused_across_frames PROPERTIES LABELS mpi ENVIRONMENT "${run_env}")
 endif()
