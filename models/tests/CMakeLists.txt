@@ -4,7 +4,14 @@ foreach(src ${RADIXK_MODELS_TESTS})
   get_filename_component(name ${src} NAME_WE)
   add_executable(models_${name} ${src})
   target_link_libraries(models_${name} PRIVATE radixk_models radixk_core GTest::gtest GTest::gtest_main)
-  gtest_discover_tests(models_${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS models)
+  set(props LABELS models)
+  if(name STREQUAL "test_cost_model")
+    # Its calibration test runs the MPI probe through mpiexec: a TMPDIR of its own, away from
+    # the session folder other MPI tests share (see sim/tests/mpiexec_isolated.sh.in).
+    file(MAKE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/cost-model-tmp)
+    list(APPEND props ENVIRONMENT TMPDIR=${CMAKE_CURRENT_BINARY_DIR}/cost-model-tmp)
+  endif()
+  gtest_discover_tests(models_${name} DISCOVERY_TIMEOUT 60 PROPERTIES ${props})
 endforeach()
 
 # Cost model: the quick calibration run needs the command (and the MPI probe when built);
