@@ -27,6 +27,7 @@ Writes <out>/report.md (default experiments/results/confirm-smpi):
 """
 import argparse
 import os
+import statistics
 import sys
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -156,9 +157,8 @@ def report(out, args, rows, model_seed, smpi_seed, model_cells, smpi_cells, ptab
                     m, p, mp, s, k, 1e3 * t, "%.4f" % (1e3 * mt) if mt is not None else "", pct(e), order, gap))
     L.append("")
     if errs:
-        errs.sort()
         L.append("%d SMPI simulations: |error| median %.2f%%, worst %.2f%%; the two k in the same order in "
-                 "%d of %d complete pairs.\n" % (len(errs), 100 * errs[len(errs) // 2], 100 * errs[-1], agree,
+                 "%d of %d complete pairs.\n" % (len(errs), 100 * statistics.median(errs), 100 * max(errs), agree,
                                                   pairs))
     else:
         L.append("No SMPI simulation has finished yet.\n")

@@ -85,7 +85,8 @@ def main():
         check("| intrepid | 4096 | 8 | 1 | 128 | 10.5000 | 10.1000 | -3.81% | **differs** | +5.00% |" in rep,
               "k = 128 row with error, order and SMPI gap")
         check("| intrepid | 4096 | 8 | 1 | 64 | 10.0000 | 10.6000 | +6.00% |" in rep, "k = 64 row")
-        check("the two k in the same order in 0 of 1 complete pairs" in rep, "pair count")
+        check("2 SMPI simulations: |error| median 4.90%, worst 6.00%; the two k in the same order in 0 of 1 "
+              "complete pairs" in rep, "median of the two errors (3.81%, 6.00%), worst, pair count")
         ptab = paper.load_tables()
         table = [l for l in rep.split("## Table 1 in full")[1].splitlines() if l.startswith("| ") and "|---" not in l]
         check(len(table) - 1 == sum(len(v) for v in ptab.values()), "Table 1 has every row of the paper's tables")
