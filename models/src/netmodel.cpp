@@ -268,8 +268,7 @@ void NetSim::solve(const std::vector<std::uint32_t>& set, bool full) {
   sl_flows_.resize(pos);
   for (std::uint32_t i = 0; i < nc; ++i)
     for (std::uint32_t j = sf_off_[i]; j < sf_off_[i + 1]; ++j) sl_flows_[sl_[sf_links_[j]].fill++] = i;
-  using Key = LevelKey;
-  std::vector<Key>& heap = heap_;
+  std::vector<LevelKey>& heap = heap_;
   heap.clear();
   auto key_of = [&](const LinkState& L) { return std::max(L.remaining, 0.0) / L.usage; };
   for (std::uint32_t l = 0; l < m; ++l) {
@@ -322,7 +321,7 @@ void NetSim::solve(const std::vector<std::uint32_t>& set, bool full) {
   };
 
   while (!heap.empty()) {
-    const Key top = heap.front();
+    const LevelKey top = heap.front();
     LinkState& L = sl_[top.link];
     if (L.unfixed == 0 || !(L.usage > 0)) {  // nothing left to fix on it
       std::pop_heap(heap.begin(), heap.end(), std::greater<>());
@@ -336,7 +335,7 @@ void NetSim::solve(const std::vector<std::uint32_t>& set, bool full) {
       heap.front().level = level;
       const std::size_t hn = heap.size();
       std::size_t at = 0;
-      const Key moving = heap.front();
+      const LevelKey moving = heap.front();
       for (;;) {
         std::size_t child = 2 * at + 1;
         if (child >= hn) break;
