@@ -358,6 +358,21 @@ def _tail(path, lines=25, max_chars=4000):
     return "\n".join(keep[-lines:])[-max_chars:]
 
 
+def portable_log(text, run_dir, sim):
+    """A log tail as a committed record may hold it: the run folder as RUN_DIR, the simulator as
+    shown() names it, the repository's own files relative to it (<repo>/...)."""
+    for path, name in ((os.path.abspath(run_dir), "RUN_DIR"), (os.path.abspath(sim), shown_sim(sim)),
+                       (REPO, "<repo>")):
+        text = text.replace(path, name)
+    return text
+
+
+def shown_sim(sim):
+    """The simulator's path for a record: relative to the repository, else its file name."""
+    r = shown(sim)
+    return r if not os.path.isabs(r) else "<outside the repo>/" + os.path.basename(r)
+
+
 def progress_line(n, total, rec, elapsed, left):
     """`[n/total] ok KEY {point}  (wall)  elapsed E, ~L left` (FAILED and
     the reason for a failure), as both backends print it."""
@@ -486,7 +501,7 @@ class Sweep:
                 shutil.rmtree(run_dir, ignore_errors=True)
         else:
             rec["reason"] = reason
-            rec["log_tail"] = _tail(log)
+            rec["log_tail"] = portable_log(_tail(log), run_dir, self.sim)
             rec["run_dir"] = rel
         return rec
 

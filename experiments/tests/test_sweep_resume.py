@@ -42,7 +42,8 @@ print("fake radixk-sim starting", flush=True)
 if "sleep" in opt:
     time.sleep(float(opt["sleep"]))
 if "fail" in opt:
-    print("error: asked to fail (p=%s)" % opt.get("procs"), file=sys.stderr)
+    print("error: asked to fail (p=%s) in %s by %s" % (opt.get("procs"), opt.get("run-dir"), sys.argv[0]),
+          file=sys.stderr)
     sys.exit(3)
 with open(opt["json"], "w") as f:
     f.write(json.dumps({"ok": True, "total_s": 0.001 * int(opt["procs"]), "ks": [int(opt["procs"])]}) + "\n")
@@ -144,6 +145,8 @@ def main():
     check(len(recs) == 5, "5 records written")
     bad = recs[sweep.point_key(pts[-1])]
     check(bad["status"] == "failed" and "asked to fail" in bad["log_tail"], "failure recorded with the log tail")
+    check("in RUN_DIR by <outside the repo>/fake-sim" in bad["log_tail"] and tmp not in bad["log_tail"],
+          "the log tail names no absolute path (run folder, simulator): %r" % bad["log_tail"])
     good = recs[sweep.point_key(pts[0])]
     check(good["status"] == "ok" and good["records"][0]["ks"] == [2], "success recorded with the run's JSON")
     check(not os.path.exists(os.path.join(runs, good["key"])), "successful run folder removed")
