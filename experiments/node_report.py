@@ -53,8 +53,7 @@ def shown(path):
     rel = os.path.relpath(os.path.abspath(path), sweep.REPO)
     if rel.startswith(os.path.join("..", "shared") + os.sep):
         return rel  # the shared folder beside the clone, as the docs name it
-    r = sweep.shown(path)
-    return r if not os.path.isabs(r) else "<outside the repo>/" + os.path.basename(os.path.normpath(path))
+    return sweep.portable_path(path)
 
 
 def ok_records(path):

@@ -61,8 +61,7 @@ def portable_argv(argv):
             pre, val = a.split("=", 1)
             pre += "="
         if os.path.isabs(val):
-            r = sweep.shown(val)
-            val = r if not os.path.isabs(r) else "<outside the repo>/" + os.path.basename(val.rstrip("/"))
+            val = sweep.portable_path(val)
         out.append(pre + val)
     return out
 

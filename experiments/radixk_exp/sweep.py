@@ -361,16 +361,17 @@ def _tail(path, lines=25, max_chars=4000):
 def portable_log(text, run_dir, sim):
     """A log tail as a committed record may hold it: the run folder as RUN_DIR, the simulator as
     shown() names it, the repository's own files relative to it (<repo>/...)."""
-    for path, name in ((os.path.abspath(run_dir), "RUN_DIR"), (os.path.abspath(sim), shown_sim(sim)),
+    for path, name in ((os.path.abspath(run_dir), "RUN_DIR"), (os.path.abspath(sim), portable_path(sim)),
                        (REPO, "<repo>")):
         text = text.replace(path, name)
     return text
 
 
-def shown_sim(sim):
-    """The simulator's path for a record: relative to the repository, else its file name."""
-    r = shown(sim)
-    return r if not os.path.isabs(r) else "<outside the repo>/" + os.path.basename(r)
+def portable_path(path):
+    """A path as committed files show it: relative to the repository when inside it, else
+    `<outside the repo>/` and its last part (no machine's folders)."""
+    r = shown(path)
+    return r if not os.path.isabs(r) else "<outside the repo>/" + os.path.basename(os.path.normpath(path))
 
 
 def progress_line(n, total, rec, elapsed, left):
