@@ -92,9 +92,9 @@ def run_order(rows):
 
 
 def points_of(row, seeds, payload):
+    """Study 1's own points for the cell's two k (ktune.build_points), so their keys are ktune's."""
     m, p, mp = row["cell"]
-    return [{"machine": m, "procs": p, "megapixels": mp, "k": k, "lb": "off", "seed": s, "payload": payload}
-            for k in row["ks"] for s in seeds]
+    return ktune.build_points([m], {m: [p]}, [mp], row["ks"], seeds, payload)
 
 
 def pct(x):
