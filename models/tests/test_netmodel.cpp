@@ -8,6 +8,7 @@
 
 #include <algorithm>
 #include <fstream>
+#include <limits>
 #include <sstream>
 
 namespace rm = radixk::models;
@@ -16,6 +17,7 @@ namespace rp = radixk::platforms;
 namespace {
 
 constexpr double kEnvelope = 16;
+constexpr double kInf = std::numeric_limits<double>::infinity();
 
 rm::NetModelOptions exact() {
   rm::NetModelOptions o;
@@ -51,6 +53,115 @@ double route_latency(const rp::Machine& m, const rp::Allocation& a, int r1, int 
   return lat;
 }
 
+
+/// Reference for exact mode, written the plain way: at every event (a flow's latency ends, a
+/// flow ends) every active flow's rate is solved from scratch by weighted progressive filling
+/// (each round: the lowest level among the shared links' remaining / (sum of their unfixed
+/// flows' weights) and the flows' own caps, bound and fat pipes, over weight), time advances to
+/// the next event. O(events x rounds x flows x hops): for a few hundred flows.
+std::vector<double> reference_arrivals(rm::NetTopology& topo, const std::vector<rm::NetMessage>& msgs) {
+  struct F {
+    std::vector<std::uint32_t> shared;
+    double w = 1, cap = kInf, begin = 0, rem = 0, rate = 0, end = -1;
+  };
+  const auto& links = topo.links();
+  std::vector<F> fs(msgs.size());
+  for (std::size_t i = 0; i < msgs.size(); ++i) {
+    const rm::NetRoute r = topo.route(msgs[i].src, msgs[i].dst);
+    F& f = fs[i];
+    f.w = r.latency > 0 ? 1 / r.latency : 1;
+    if (r.bound > 0) f.cap = r.bound;
+    if (r.latency > 0) f.cap = std::min(f.cap, 1e12 / (2 * r.latency));  // CM02's TCP bound
+    for (const std::uint32_t l : r.links) {
+      if (links[l].fatpipe) f.cap = std::min(f.cap, links[l].bandwidth);
+      else f.shared.push_back(l);
+    }
+    f.begin = std::max(msgs[i].post, msgs[i].ready) + r.latency;
+    f.rem = msgs[i].bytes + kEnvelope;
+  }
+  double now = 0;
+  for (;;) {
+    std::vector<std::size_t> act;
+    for (std::size_t i = 0; i < fs.size(); ++i)
+      if (fs[i].end < 0 && fs[i].begin <= now) act.push_back(i);
+    // Progressive filling.
+    std::vector<double> remaining(links.size());
+    for (std::size_t l = 0; l < links.size(); ++l) remaining[l] = links[l].bandwidth;
+    std::vector<char> fixed(fs.size(), 0);
+    std::size_t left = act.size();
+    while (left > 0) {
+      std::vector<double> usage(links.size(), 0.0);
+      for (const std::size_t i : act)
+        if (!fixed[i])
+          for (const std::uint32_t l : fs[i].shared) usage[l] += fs[i].w;
+      double level = kInf;
+      std::ptrdiff_t link = -1, flow = -1;
+      for (std::size_t l = 0; l < links.size(); ++l)
+        if (usage[l] > 0 && std::max(remaining[l], 0.0) / usage[l] < level) {
+          level = std::max(remaining[l], 0.0) / usage[l];
+          link = static_cast<std::ptrdiff_t>(l);
+        }
+      for (const std::size_t i : act)
+        if (!fixed[i] && fs[i].cap / fs[i].w < level) {
+          level = fs[i].cap / fs[i].w;
+          flow = static_cast<std::ptrdiff_t>(i);
+        }
+      for (const std::size_t i : act) {
+        if (fixed[i]) continue;
+        const bool on_link = link >= 0 && std::find(fs[i].shared.begin(), fs[i].shared.end(),
+                                                    static_cast<std::uint32_t>(link)) != fs[i].shared.end();
+        if (flow >= 0 ? i == static_cast<std::size_t>(flow) : on_link) {
+          fs[i].rate = flow >= 0 ? fs[i].cap : level * fs[i].w;
+          fixed[i] = 1;
+          --left;
+          for (const std::uint32_t l : fs[i].shared) remaining[l] -= fs[i].rate;
+        }
+      }
+    }
+    double next = kInf;
+    for (const std::size_t i : act) next = std::min(next, now + fs[i].rem / fs[i].rate);
+    for (const F& f : fs)
+      if (f.end < 0 && f.begin > now) next = std::min(next, f.begin);
+    if (next == kInf) break;
+    for (const std::size_t i : act) {
+      const double end = now + fs[i].rem / fs[i].rate;
+      fs[i].rem -= fs[i].rate * (next - now);
+      if (end <= next || fs[i].rem <= 1e-9) fs[i].end = next;
+    }
+    now = next;
+  }
+  std::vector<double> t(fs.size());
+  for (std::size_t i = 0; i < fs.size(); ++i) t[i] = fs[i].end;
+  return t;
+}
+
+/// Every message's arrival in exact mode against the reference, to a relative 1e-9.
+void expect_matches_reference(const rp::Machine& m, int p, const std::vector<rm::NetMessage>& msgs) {
+  const rp::Allocation a = rp::allocate(m, p);
+  rm::NetTopology t1(m, a), t2(m, a);
+  const auto got = rm::arrival_times(t1, msgs, exact());
+  const auto want = reference_arrivals(t2, msgs);
+  ASSERT_EQ(got.size(), want.size());
+  for (std::size_t i = 0; i < got.size(); ++i)
+    ASSERT_NEAR(got[i], want[i], 1e-9 * want[i]) << "message " << i << ": " << msgs[i].src << " -> " << msgs[i].dst;
+}
+
+/// Random messages (a fixed linear congruential sequence: the same every run).
+std::vector<rm::NetMessage> random_messages(int p, int n, double max_start, std::uint64_t seed) {
+  std::vector<rm::NetMessage> msgs;
+  auto next = [&] {
+    seed = seed * 6364136223846793005ull + 1442695040888963407ull;
+    return static_cast<double>(seed >> 11) / 9007199254740992.0;  // [0, 1)
+  };
+  for (int i = 0; i < n; ++i) {
+    const int src = static_cast<int>(next() * p);
+    int dst = static_cast<int>(next() * p);
+    if (dst == src) dst = (dst + 1) % p;
+    const double bytes = 1e4 + next() * 2e6, start = next() * max_start;
+    msgs.push_back({src, dst, bytes, start, start});
+  }
+  return msgs;
+}
 }  // namespace
 
 TEST(NetModel, OneMessageCostsRouteLatencyPlusSizeOverBottleneck) {
@@ -60,6 +171,27 @@ TEST(NetModel, OneMessageCostsRouteLatencyPlusSizeOverBottleneck) {
   const double bytes = 1 << 20;
   const auto t = rm::arrival_times(topo, {{0, 3, bytes, 0, 0}}, exact());
   EXPECT_NEAR(t[0], route_latency(m, a, 0, 3) + (bytes + kEnvelope) / 425e6, 1e-12);
+}
+
+// The solver's shortcuts (route classes, folded fat pipes and single-class links, links taken
+// in sorted order of first level with a heap of re-keyed ones) against the plain reference, on
+// systems large enough for every path of the solve: random messages over the machines' real
+// routes (torus with a DMA that cannot bind, torus with a NIC 12 ranks share, a flat cluster
+// with a fat-pipe switch), and a symmetric shift in which many links tie on their level.
+TEST(NetModel, ExactModeMatchesAPlainProgressiveFillingOnRandomMessages) {
+  expect_matches_reference(rp::load_machine("intrepid"), 512, random_messages(512, 250, 20e-6, 1));
+  expect_matches_reference(rp::load_machine("jaguar"), 192, random_messages(192, 250, 20e-6, 2));
+  expect_matches_reference(rp::load_machine("eureka"), 64, random_messages(64, 150, 20e-6, 3));
+  expect_matches_reference(rp::load_machine("lens"), 128, random_messages(128, 150, 20e-6, 4));
+}
+
+TEST(NetModel, ExactModeMatchesAPlainProgressiveFillingWhereLinksTie) {
+  // On the 8x8x8 torus every rank sends 1 MB to the ranks 1, 2 and 3 after it: each +x link
+  // carries flows of three classes, and every such link reaches its level with the others.
+  std::vector<rm::NetMessage> msgs;
+  for (int r = 0; r < 512; r += 2)
+    for (int d = 1; d <= 3; ++d) msgs.push_back({r, r / 8 * 8 + (r % 8 + d) % 8, 1e6, 0, 0});
+  expect_matches_reference(rp::load_machine("intrepid"), 512, msgs);
 }
 
 TEST(NetModel, LatencyGrowsByOneLinkAndRouterPerHop) {

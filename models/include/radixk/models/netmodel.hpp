@@ -233,6 +233,7 @@ private:
     bool operator>(const LevelKey& o) const { return level > o.level || (level == o.level && link > o.link); }
   };
   std::vector<LevelKey> order_, raised_;  // the solve's links by first level (sorted), and those re-keyed (a heap)
+  std::vector<LevelKey> order_tmp_;       // the sort's scratch
   std::vector<std::pair<double, std::uint32_t>> bounded_;  // bounded classes by the level their bound is reached
   std::vector<double> wsum_;  // per link: sum of the weights of its active flows
   // component_resolve: active flows per link, components of the last solves, BFS marks.
