@@ -18,30 +18,31 @@ namespace {
 constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr std::uint32_t kNone = std::numeric_limits<std::uint32_t>::max();
 
-// Sorts keys {double level (>= 0, or -0.0), std::uint32_t link} that are in increasing order of
-// link into increasing (level, link) order: the order std::sort with that comparison gives, in
-// a stable LSD radix sort of the levels' bits (a non-negative double's bits order as it does;
-// -0.0 counts as 0), 11 bits a pass, skipping the passes in which every key has the same digit
-// (most of the exponent's). `tmp` is scratch. A solve sorts 10-30 thousand links: a third of the
-// time std::sort took there (docs/netmodel.md, "Constant factors").
-template <class Key>
-void sort_by_level(std::vector<Key>& keys, std::vector<Key>& tmp) {
+// Sorts keys that are in increasing order of their second field (a link, a class) into
+// increasing (level, second) order, level(key) being a double >= 0 (or -0.0): the order std::sort
+// with that comparison gives, by a stable LSD radix sort of the levels' bits (a non-negative
+// double's bits order as it does; -0.0 counts as 0), 11 bits a pass, skipping the passes in
+// which every key has the same digit (most of the exponent's). `tmp` is scratch. A solve sorts
+// 10-30 thousand links: std::sort of them was 14% of a jaguar 32K run (docs/netmodel.md,
+// "Constant factors, the sort of levels").
+template <class Key, class Level>
+void sort_by_level(std::vector<Key>& keys, std::vector<Key>& tmp, Level level) {
   const std::size_t n = keys.size();
-  auto bits = [](double d) {
+  auto bits = [&](const Key& k) {
+    const double d = level(k);
     std::uint64_t u;
     std::memcpy(&u, &d, sizeof u);
     return (u >> 63) ? std::uint64_t{0} : u;
   };
   if (n < 64) {
-    std::sort(keys.begin(), keys.end(),
-              [](const Key& a, const Key& b) { return a.level < b.level || (a.level == b.level && a.link < b.link); });
+    std::stable_sort(keys.begin(), keys.end(), [&](const Key& a, const Key& b) { return level(a) < level(b); });
     return;
   }
   constexpr int kBits = 11, kPasses = 6;
   constexpr std::uint32_t kMask = (1u << kBits) - 1;
   std::array<std::array<std::uint32_t, 1u << kBits>, kPasses> count{};
   for (const Key& k : keys) {
-    const std::uint64_t u = bits(k.level);
+    const std::uint64_t u = bits(k);
     for (int p = 0; p < kPasses; ++p) ++count[p][(u >> (p * kBits)) & kMask];
   }
   tmp.resize(n);
@@ -49,14 +50,14 @@ void sort_by_level(std::vector<Key>& keys, std::vector<Key>& tmp) {
   Key* dst = tmp.data();
   for (int p = 0; p < kPasses; ++p) {
     auto& c = count[p];
-    if (c[(bits(src[0].level) >> (p * kBits)) & kMask] == n) continue;  // one digit: order unchanged
+    if (c[(bits(src[0]) >> (p * kBits)) & kMask] == n) continue;  // one digit: order unchanged
     std::uint32_t sum = 0;
     for (auto& x : c) {
       const std::uint32_t t = x;
       x = sum;
       sum += t;
     }
-    for (std::size_t i = 0; i < n; ++i) dst[c[(bits(src[i].level) >> (p * kBits)) & kMask]++] = src[i];
+    for (std::size_t i = 0; i < n; ++i) dst[c[(bits(src[i]) >> (p * kBits)) & kMask]++] = src[i];
     std::swap(src, dst);
   }
   if (src != keys.data()) keys.swap(tmp);
@@ -379,7 +380,7 @@ void NetSim::solve(const std::uint32_t* slots, std::size_t n, bool full) {
   // pop in a heap. A link whose level has risen when it is reached moves to a heap of re-keyed
   // links (`raised`); the next link is the smaller of the two heads, (level, link) ordered, so
   // the order is the one a single heap of all links gives.
-  sort_by_level(order, order_tmp_);
+  sort_by_level(order, order_tmp_, [](const LevelKey& k) { return k.level; });
   std::vector<LevelKey>& raised = raised_;
   raised.clear();
   std::size_t next_sorted = 0;
@@ -388,7 +389,7 @@ void NetSim::solve(const std::uint32_t* slots, std::size_t n, bool full) {
   bounded.clear();
   for (std::uint32_t i = 0; i < nc; ++i)
     if (sf_bound_[i] > 0) bounded.emplace_back(sf_bound_[i] / sf_weight_[i], i);
-  std::sort(bounded.begin(), bounded.end());
+  sort_by_level(bounded, bounded_tmp_, [](const std::pair<double, std::uint32_t>& b) { return b.first; });
   std::size_t next_bound = 0;
   auto unfixed_bound = [&] {  // the next bounded class not fixed yet (bounded.size(): none)
     while (next_bound < bounded.size() && sf_fixed_[bounded[next_bound].second]) ++next_bound;

@@ -235,6 +235,7 @@ private:
   std::vector<LevelKey> order_, raised_;  // the solve's links by first level (sorted), and those re-keyed (a heap)
   std::vector<LevelKey> order_tmp_;       // the sort's scratch
   std::vector<std::pair<double, std::uint32_t>> bounded_;  // bounded classes by the level their bound is reached
+  std::vector<std::pair<double, std::uint32_t>> bounded_tmp_;
   std::vector<double> wsum_;  // per link: sum of the weights of its active flows
   // component_resolve: active flows per link, components of the last solves, BFS marks.
   std::vector<std::vector<std::uint32_t>> link_flows_;
