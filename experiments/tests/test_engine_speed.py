@@ -39,7 +39,8 @@ with open(os.environ["FAKE_CALLS"], "a") as f:
     f.write(json.dumps(opt) + "\n")
 p = int(opt["procs"])
 if os.environ.get("FAKE_FAIL") == "%s:%d" % (opt["machine"], p):
-    print("error: the model needs 99 GiB for p = %d (fake)" % p, file=sys.stderr)
+    print("error: the model needs 99 GiB for p = %d (fake; run folder %s)" % (p, os.path.dirname(opt["json"])),
+          file=sys.stderr)
     sys.exit(3)
 buf = bytearray(p * 1024)  # p KiB, touched
 for j in range(0, len(buf), 4096):
@@ -139,6 +140,8 @@ def main():
         check(big.get("total_s") == 1e-6 * 32768 and big.get("result_engine") == "model", "the result is read")
         bad = by[("jaguar", 4096)]
         check(bad["rc"] == 3 and "99 GiB" in bad.get("log_tail", ""), "a failing run is recorded with its log")
+        check(tmp not in bad.get("log_tail", "") and "run folder RUN_DIR" in bad.get("log_tail", ""),
+              "a failing run's log is recorded without the machine's folders (%r)" % bad.get("log_tail"))
         md = open(out + ".md").read()
         check("< 10 s, < 2 GiB: **PASS**" in md, "the markdown table gives the 32K target's verdict")
         check("exit 3: error: the model needs 99 GiB" in md, "the table shows the failure")

@@ -229,7 +229,7 @@ def run_series(args, sim, jsonl, md):
                 except (OSError, ValueError, KeyError, IndexError):
                     pass  # an older radixk-sim: no counters
             if rec["rc"] != 0:
-                rec["log_tail"] = tail(os.path.join(run_dir, "bench.log"))
+                rec["log_tail"] = sweep.portable_log(tail(os.path.join(run_dir, "bench.log")), run_dir, sim)
             sweep.append_record(jsonl, rec)
             sys.stderr.write("  rc %s, %.2f s, %.0f MiB%s\n" % (rec["rc"], wall, rss,
                                                                 ", total_s %.6g" % rec["total_s"]
