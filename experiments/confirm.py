@@ -12,9 +12,11 @@ their order of the two k. The SMPI points are exactly ktune.py's, so ktune's own
 (experiments/results/ktune) are reused, not run again.
 
 Qualifying cells run in order of p, and within a p the machines take turns, each machine's
-cells by image size (so each machine gets one before any gets two); --max-cells N stops after N
-cells (rerun with a larger N to go on; the
-sweep is resumable like every study's). --list prints the plan and runs nothing.
+cells by image size (so each machine gets one before any gets two); --every-cell runs the cells
+that do not qualify too, after the qualifying ones of their p (at a given p each machine and size
+is one cell, and issue 13 asks for one confirmed cell per machine and size at 4,096); --max-cells
+N stops after N cells (rerun with a larger N to go on; the sweep is resumable like every
+study's). --list prints the plan and runs nothing.
 
 Writes <out>/report.md (default experiments/results/confirm-smpi):
   - the plan: every cell at the chosen p, the model's best two k, their gap, and whether it
@@ -93,18 +95,20 @@ def plan(model_cells, machines, procs, sizes, within):
     return rows
 
 
-def run_order(rows):
+def run_order(rows, every_cell=False):
     """The qualifying cells in the order they run: by p, and within a p the machines in turn,
-    each machine's cells by image size (so every machine has a cell before any has two)."""
+    each machine's cells by image size (so every machine has a cell before any has two). With
+    every_cell, a p's cells that do not qualify follow its qualifying ones, in the same turns."""
     out = []
     for p in sorted({r["cell"][1] for r in rows}):
-        per = {}
-        for r in rows:
-            if r["qualifies"] and r["cell"][1] == p:
-                per.setdefault(r["cell"][0], []).append(r)
-        ms = sorted(per, key=lambda m: min(i for i, r in enumerate(rows) if r["cell"][0] == m))
-        for i in range(max((len(v) for v in per.values()), default=0)):
-            out += [per[m][i] for m in ms if i < len(per[m])]
+        for wanted in (True, False) if every_cell else (True,):
+            per = {}
+            for r in rows:
+                if r["ks"] and r["qualifies"] == wanted and r["cell"][1] == p:
+                    per.setdefault(r["cell"][0], []).append(r)
+            ms = sorted(per, key=lambda m: min(i for i, r in enumerate(rows) if r["cell"][0] == m))
+            for i in range(max((len(v) for v in per.values()), default=0)):
+                out += [per[m][i] for m in ms if i < len(per[m])]
     return out
 
 
@@ -240,7 +244,11 @@ def main(argv=None):
                     help="a cell qualifies when the model's second k is within this fraction of its best "
                          "(default 0.10)")
     ap.add_argument("--seeds", default="1", help="comma list of placements to run with SMPI (default 1)")
-    ap.add_argument("--max-cells", type=int, help="run at most this many qualifying cells (in plan order)")
+    ap.add_argument("--every-cell", action="store_true",
+                    help="also run the best two k of the cells that do not qualify, after the qualifying "
+                         "ones of their p (issue 13 asks for at least one confirmed cell per machine and "
+                         "size at 4,096, and at a given p each machine and size is one cell)")
+    ap.add_argument("--max-cells", type=int, help="run at most this many cells (in plan order)")
     ap.add_argument("--list", action="store_true", help="print the plan, run nothing")
     ap.add_argument("--model", default=os.path.join(RESULTS, "ktune-model"),
                     help="the model's study 1 folder (default experiments/results/ktune-model)")
@@ -268,7 +276,7 @@ def main(argv=None):
     runs = args.runs_dir or os.path.join(HERE, "runs", "confirm-smpi")
     model_cells, model_seed = load_cells(args.model, "model")
     rows = plan(model_cells, machines, procs, sizes, args.within)
-    todo = run_order(rows)
+    todo = run_order(rows, args.every_cell)
     if args.max_cells is not None:
         todo = todo[:args.max_cells]
     pts = [pt for r in todo for pt in points_of(r, seeds, args.payload)]

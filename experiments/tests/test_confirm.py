@@ -8,8 +8,8 @@ apart) qualify, and jaguar 8 MP (19.7% apart), which does not. Checked: the plan
 (placement 1: k = 64 faster, so the engines order the two k differently) the report gives each
 error, "differs", SMPI's gap, and SMPI's choice (64) in Table 1's confirmed column; Table 1 has
 every cell of the paper's tables; a point recorded as failed is counted in the plan and listed
-with its exit code; --engine model and a missing model folder are refused
-before anything runs.
+with its exit code; --every-cell plans the cell that does not qualify too, after the one that
+does; --engine model and a missing model folder are refused before anything runs.
 """
 import json
 import os
@@ -76,6 +76,14 @@ def main():
         check(any(l.startswith("jaguar") and "+19.70%" in l and not l.rstrip().endswith("run") for l in lines),
               "jaguar 8 MP (19.7%%) does not: %r" % lines)
         check("2 SMPI simulations planned" in p.stdout, "two SMPI runs planned: %r" % p.stdout)
+        p = run(*common, "--list", "--every-cell")
+        lines = [l for l in p.stdout.splitlines() if "p=4096" in l]
+        check(p.returncode == 0 and len(lines) == 2 and all(l.rstrip().endswith("run") for l in lines) and
+              "4 SMPI simulations planned" in p.stdout, "--every-cell plans jaguar's cell too: %r" % p.stdout)
+        p = run(*common, "--list", "--every-cell", "--max-cells", "1")
+        check("2 SMPI simulations planned" in p.stdout and any(
+            l.startswith("intrepid") and l.rstrip().endswith("run") for l in p.stdout.splitlines()),
+              "--every-cell keeps the qualifying cell first: %r" % p.stdout)
 
         # SMPI at placement 1: k = 64 faster than 128 (the model says the opposite there); and a
         # failed point of jaguar's cell (SimGrid's segfault), which the plan must show.
