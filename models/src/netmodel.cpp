@@ -83,23 +83,55 @@ std::uint32_t NetTopology::route_id(int rank_a, int rank_b) {
   const int na = alloc_.node_of_rank(rank_a), nb = alloc_.node_of_rank(rank_b);
   const std::uint64_t key = (static_cast<std::uint64_t>(static_cast<std::uint32_t>(na)) << 32) |
                             static_cast<std::uint32_t>(nb);
-  auto [id, added] = route_of_pair_.try_emplace(key, static_cast<std::uint32_t>(routes_.size()));
-  if (!added) return *id;
-  if (routes_.size() >= std::numeric_limits<std::uint32_t>::max())
-    throw std::length_error("network model: too many routes (at most 2^32 - 1)");
+  if (const std::uint32_t* known = route_of_pair_.find(key)) return *known;
+  std::uint32_t id;
+  if (!free_routes_.empty()) {
+    id = free_routes_.back();
+    free_routes_.pop_back();
+  } else {
+    if (routes_.size() >= std::numeric_limits<std::uint32_t>::max())
+      throw std::length_error("network model: too many routes (at most 2^32 - 1)");
+    id = static_cast<std::uint32_t>(routes_.size());
+    routes_.emplace_back();
+    route_pair_.push_back(0);
+    route_holds_.push_back(0);
+  }
+  route_of_pair_.try_emplace(key, id);
+  route_pair_[id] = key;
+  route_holds_[id] = 0;
   RouteInfo r;
-  r.link_begin = static_cast<std::uint32_t>(route_links_.size());
   route_scratch_.clear();
   rp::expected_route_keys(machine_, alloc_, na, nb, route_scratch_);
-  for (const auto& l : route_scratch_) {
+  std::uint32_t n = 0;
+  for (std::size_t i = 0; i < route_scratch_.size(); ++i) {
+    const rp::RouteLinkKey l = route_scratch_[i];
     r.latency += l.latency;
     if (!l.in_solver) continue;  // a NIC that cannot bind: latency only, as in the platform
-    route_links_.push_back(intern(l));
     if (r.bound < 0 || l.bandwidth < r.bound) r.bound = l.bandwidth;
+    route_scratch_[n++] = l;  // the solver's links, in route order, at the front
   }
-  r.link_count = static_cast<std::uint32_t>(route_links_.size()) - r.link_begin;
-  routes_.push_back(r);
-  return *id;
+  // Its links go where a forgotten route of as many links had its own, else at the end.
+  if (n < free_links_.size() && !free_links_[n].empty()) {
+    r.link_begin = free_links_[n].back();
+    free_links_[n].pop_back();
+  } else {
+    r.link_begin = static_cast<std::uint32_t>(route_links_.size());
+    route_links_.resize(route_links_.size() + n);
+  }
+  r.link_count = n;
+  for (std::uint32_t i = 0; i < n; ++i) route_links_[r.link_begin + i] = intern(route_scratch_[i]);
+  routes_[id] = r;
+  return id;
+}
+
+void NetTopology::let_go(std::uint32_t id) {
+  if (route_holds_[id] == 0) throw std::logic_error("network model: a route let go more often than held");
+  if (--route_holds_[id] > 0) return;
+  if (std::uint32_t* v = route_of_pair_.find(route_pair_[id])) route_of_pair_.erase(v);
+  const RouteInfo& r = routes_[id];
+  if (free_links_.size() <= r.link_count) free_links_.resize(r.link_count + 1);
+  free_links_[r.link_count].push_back(r.link_begin);
+  free_routes_.push_back(id);
 }
 
 NetRoute NetTopology::route(int rank_a, int rank_b) {
@@ -117,6 +149,11 @@ NetSim::NetSim(NetTopology& topology, NetModelOptions options) : topo_(topology)
   eps_ = opt_.time_precision >= 0 ? opt_.time_precision : rp::solver_time_precision(topo_.machine());
   if (!(opt_.resolve_fraction >= 0) || !std::isfinite(opt_.resolve_fraction))
     throw std::invalid_argument("network model: resolve_fraction must be a finite number >= 0 (0: solve at every event)");
+}
+
+NetSim::~NetSim() {
+  for (const Flow& f : flows_)
+    if (f.state != State::Done) topo_.let_go(f.route);
 }
 
 void NetSim::push_end(const Event& e) {
@@ -150,6 +187,7 @@ std::size_t NetSim::post(int src, int dst, double bytes, double start) {
   if (flows_.size() >= std::numeric_limits<std::uint32_t>::max())
     throw std::length_error("network model: too many messages (at most 2^32 - 1)");
   const std::uint32_t route = topo_.route_id(src, dst);
+  topo_.hold(route);  // until the flow is done (step) or this NetSim goes (its destructor)
   const RouteClass rc = route_class(route);
   const auto& links = topo_.links();
   for (std::size_t l = residual_.size(); l < links.size(); ++l) residual_.push_back(links[l].bandwidth);
@@ -621,6 +659,7 @@ bool NetSim::step(std::vector<Completion>& done) {
       const RouteClass& rc = fl.rc;
       if (rc.link_count == 0) {  // nothing in the solver on its route: done once the latency is paid
         fl.state = State::Done;
+        topo_.let_go(fl.route);
         done.push_back({f, now_});
         continue;
       }
@@ -680,6 +719,7 @@ bool NetSim::step(std::vector<Completion>& done) {
         note_change(e.flow, comp_[e.flow]);
       }
       deactivate(fl.active_index);
+      topo_.let_go(fl.route);
       done.push_back({e.flow, now_});
       ++changes_;
     }

@@ -194,6 +194,63 @@ TEST(NetModel, ExactModeMatchesAPlainProgressiveFillingWhereLinksTie) {
   expect_matches_reference(rp::load_machine("intrepid"), 512, msgs);
 }
 
+// A route no flow holds any more is forgotten, and its number and link storage go to the next
+// new route; that must change no result. Rounds to new partners (shifts by 1, 2, 4, ... 256 on
+// intrepid's 8x8x8 torus, one rank per node, so routes of many lengths), one round at a time:
+// the same arrivals to the last bit as with every route held throughout, and at most a round's
+// routes at once instead of all of them.
+TEST(NetModel, RoutesOfDoneFlowsAreForgottenAndChangeNothing) {
+  const rp::Machine m = rp::load_machine("intrepid");
+  const int p = 512;
+  const rp::Allocation a = rp::allocate(m, p);
+  std::vector<rm::NetMessage> msgs;
+  for (int r = 0; (1 << r) < p; ++r)
+    for (int s = 0; s < p; ++s) msgs.push_back({s, (s + (1 << r)) % p, 1e4 + 37.0 * s, 0, 0});
+  // Round r is posted when round r - 1 is done (a round is the p messages msgs[r p, (r + 1) p)).
+  auto rounds = [&](rm::NetTopology& topo) {
+    rm::NetSim sim(topo);
+    std::vector<double> t(msgs.size(), -1);
+    std::vector<rm::NetSim::Completion> done;
+    for (std::size_t b = 0; b < msgs.size(); b += p) {
+      for (std::size_t i = b; i < b + p; ++i) sim.post(msgs[i].src, msgs[i].dst, msgs[i].bytes, sim.now());
+      while (sim.step(done))
+        for (const auto& c : done) t[c.flow] = c.time;
+    }
+    return t;
+  };
+  rm::NetTopology forgets(m, a), keeps(m, a);
+  const rm::NetRoute before = forgets.route(0, 1);
+  for (const auto& msg : msgs) keeps.hold(keeps.route_id(msg.src, msg.dst));
+  const auto got = rounds(forgets);
+  const auto want = rounds(keeps);
+  ASSERT_EQ(got.size(), want.size());
+  for (std::size_t i = 0; i < got.size(); ++i) {
+    ASSERT_GT(got[i], 0) << "message " << i;
+    ASSERT_EQ(got[i], want[i]) << "message " << i;
+  }
+  EXPECT_EQ(keeps.route_count(), msgs.size());  // every message has a node pair of its own
+  EXPECT_LE(forgets.route_count(), static_cast<std::size_t>(p) + 1);  // a round's, and route(0, 1)'s
+  EXPECT_LT(forgets.route_links().size(), keeps.route_links().size() / 2);  // storage reused by length
+  const rm::NetRoute after = forgets.route(0, 1);  // forgotten (held by 0 -> 1 and let go): made again
+  EXPECT_EQ(after.links, before.links);
+  EXPECT_EQ(after.latency, before.latency);
+  EXPECT_EQ(after.bound, before.bound);
+}
+
+TEST(NetModel, ANetSimLetsGoOfItsFlowsRoutesAndTooManyLetGosAreRefused) {
+  const rp::Machine m = rp::load_machine("intrepid");
+  const rp::Allocation a = rp::allocate(m, 64);
+  rm::NetTopology topo(m, a);
+  const std::uint32_t id = topo.route_id(0, 1);
+  {
+    rm::NetSim sim(topo);
+    sim.post(0, 1, 1e6, 0);  // never stepped: the destructor lets go
+  }
+  EXPECT_EQ(topo.route_id(0, 2), id);  // 0 -> 1 was forgotten: its number is the next route's
+  EXPECT_NE(topo.route_id(0, 1), id);
+  EXPECT_THROW(topo.let_go(id), std::logic_error);  // nobody holds 0 -> 2
+}
+
 TEST(NetModel, LatencyGrowsByOneLinkAndRouterPerHop) {
   const rp::Machine m = mesh4(90);
   const rp::Allocation a = rp::allocate(m, 4);

@@ -55,7 +55,11 @@ struct NetRoute {
 /// The links of one machine and allocation, and the routes between ranks (from
 /// platforms::expected_route_keys: torus, mesh and flat networks). Routes are computed once per
 /// (source node, destination node) and numbered: every message between the same two nodes has
-/// the same route, so the solver treats them as one class (netmodel.cpp, NetSim::solve).
+/// the same route, so the solver treats them as one class (netmodel.cpp, NetSim::solve). A
+/// NetSim holds the route of each flow it was given until the flow is done; a route that was
+/// held and is held no more is forgotten, and its number and link storage go to the next new
+/// route (on a machine of one rank per node whose partners change every round, such as Intrepid,
+/// every message has a node pair of its own, and keeping them all was 14% of a 32K run's memory).
 class NetTopology {
 public:
   /// A numbered route: its links are route_links()[link_begin, link_begin + link_count).
@@ -73,6 +77,10 @@ public:
   NetRoute route(int rank_a, int rank_b);
   /// The number of the route from rank a to rank b (computed on first use of its node pair).
   std::uint32_t route_id(int rank_a, int rank_b);
+  /// One more holder of route `id` (a flow posted on it).
+  void hold(std::uint32_t id) { ++route_holds_[id]; }
+  /// One holder fewer; the route is forgotten when none is left (its number may then be reused).
+  void let_go(std::uint32_t id);
   const RouteInfo& route_info(std::uint32_t id) const { return routes_[id]; }
   std::size_t route_count() const { return routes_.size(); }
   const std::vector<std::uint32_t>& route_links() const { return route_links_; }
@@ -93,8 +101,12 @@ private:
   FlatMap<std::uint64_t, std::uint32_t, KeyHash> ids_;  // link key -> link (looked up per link of every new route)
   std::vector<platforms::RouteLinkKey> route_scratch_;
   std::vector<RouteInfo> routes_;
+  std::vector<std::uint64_t> route_pair_;   // per route: its key in route_of_pair_
+  std::vector<std::uint32_t> route_holds_;  // per route: flows holding it
   std::vector<std::uint32_t> route_links_;
   FlatMap<std::uint64_t, std::uint32_t, KeyHash> route_of_pair_;  // (node a << 32 | node b) -> id
+  std::vector<std::uint32_t> free_routes_;               // numbers of forgotten routes
+  std::vector<std::vector<std::uint32_t>> free_links_;  // by link count: storage of forgotten routes
 };
 
 struct NetModelOptions {
@@ -140,6 +152,9 @@ struct NetMessage {
 class NetSim {
 public:
   explicit NetSim(NetTopology& topology, NetModelOptions options = {});
+  ~NetSim();  // lets go of the routes of the flows not done
+  NetSim(const NetSim&) = delete;
+  NetSim& operator=(const NetSim&) = delete;
 
   /// A flow from rank src to rank dst of `bytes` payload, starting at `start` (>= now()).
   /// Returns its id (0, 1, 2, ... in posting order).
