@@ -43,8 +43,9 @@ RESULTS = os.path.join(HERE, "results")
 REPO = os.path.dirname(HERE)
 
 
-def load_cells(folder, engine):
-    """({(m, p, mp): {k: stats}}, {(m, p, mp, k, seed): total_s}) from a ktune results folder."""
+def load_cells(folder, engine, cfg=None):
+    """({(m, p, mp): {k: stats}}, {(m, p, mp, k, seed): total_s}) from a ktune results folder: the
+    points run with SimGrid option `cfg` (a point's "cfg"; None: the default options only)."""
     path = os.path.join(folder, "results.jsonl")
     recs, per_seed = [], {}
     if not os.path.exists(path):
@@ -53,12 +54,22 @@ def load_cells(folder, engine):
         pt = rec.get("point") or {}
         if rec.get("status") != "ok" or pt.get("lb") != "off" or pt.get("engine", "smpi") != engine:
             continue
+        if pt.get("cfg") != cfg:
+            continue
         r = (rec.get("records") or [{}])[0]
         if not r.get("ok", True) or "total_s" not in r:
             continue
         recs.append((pt, rec))
         per_seed[(pt["machine"], pt["procs"], pt["megapixels"], pt["k"], pt["seed"])] = r["total_s"]
     return ktune.aggregate(recs), per_seed
+
+
+def cfg_variants(folder):
+    """The SimGrid options (points' "cfg") that a results folder holds points of, sorted."""
+    path = os.path.join(folder, "results.jsonl")
+    if not os.path.exists(path):
+        return []
+    return sorted({(rec.get("point") or {}).get("cfg") for rec in sweep.read_results(path).values()} - {None})
 
 
 def load_failed(folder):
@@ -70,7 +81,7 @@ def load_failed(folder):
         return out
     for rec in sweep.read_results(path).values():
         pt = rec.get("point") or {}
-        if rec.get("status") == "ok" or pt.get("engine", "smpi") != "smpi" or "k" not in pt:
+        if rec.get("status") == "ok" or pt.get("engine", "smpi") != "smpi" or "k" not in pt or pt.get("cfg"):
             continue
         tail = rec.get("log_tail") or ""
         segv = "Segmentation fault" in tail or "exited with 139" in tail
@@ -112,18 +123,25 @@ def run_order(rows, every_cell=False):
     return out
 
 
-def points_of(row, seeds, payload):
-    """Study 1's own points for the cell's two k (ktune.build_points), so their keys are ktune's."""
+def points_of(row, seeds, payload, cfg=None):
+    """Study 1's own points for the cell's two k (ktune.build_points), so their keys are ktune's;
+    with a SimGrid option `cfg`, the same points with "cfg" (radixk-sim --cfg), keys of their own."""
     m, p, mp = row["cell"]
-    return ktune.build_points([m], {m: [p]}, [mp], row["ks"], seeds, payload)
+    pts = ktune.build_points([m], {m: [p]}, [mp], row["ks"], seeds, payload)
+    if cfg:
+        for pt in pts:
+            pt["cfg"] = cfg
+    return pts
 
 
 def pct(x):
     return "" if x is None else "%+.2f%%" % (100 * x)
 
 
-def report(out, args, rows, model_seed, smpi_seed, model_cells, smpi_cells, ptab, seeds, failed=None):
+def report(out, args, rows, model_seed, smpi_seed, model_cells, smpi_cells, ptab, seeds, failed=None,
+           variants=None):
     failed = failed or {}
+    variants = variants or {}  # {SimGrid option: {(m, p, mp, k, seed): total_s}}
     L = ["# SMPI confirmation of the model's k decisions, and Table 1 in full\n"]
     L.append("Written by `experiments/confirm.py` (issue 13, item 6). Model: `%s`; SMPI: this folder's "
              "`results.jsonl` and study 1's SMPI records (`%s`). A cell qualifies when the model's "
@@ -144,9 +162,11 @@ def report(out, args, rows, model_seed, smpi_seed, model_cells, smpi_cells, ptab
         have = [(k, s) for k in r["ks"] for s in seeds if (m, p, mp, k, s) in smpi_seed]
         lost = [(k, s) for k in r["ks"] for s in seeds
                 if (m, p, mp, k, s) in failed and (m, p, mp, k, s) not in smpi_seed]
-        L.append("| %s | %d | %s | %s | %s | %d | %s | %d of %d%s |" % (
+        other = "".join(", %d with `%s`" % (n, cfg) for cfg, n in (
+            (cfg, sum((m, p, mp, k, s) in got for k in r["ks"] for s in seeds)) for cfg, got in variants.items()) if n)
+        L.append("| %s | %d | %s | %s | %s | %d | %s | %d of %d%s%s |" % (
             m, p, mp, ", ".join(map(str, r["ks"])), pct(r["gap"]), r["n"], "yes" if r["qualifies"] else "no",
-            len(have), len(r["ks"]) * len(seeds), ", %d failed" % len(lost) if lost else ""))
+            len(have), len(r["ks"]) * len(seeds), ", %d failed" % len(lost) if lost else "", other))
         if have:
             confirmed.append(r)
     L.append("")
@@ -193,6 +213,22 @@ def report(out, args, rows, model_seed, smpi_seed, model_cells, smpi_cells, ptab
                                                   pairs))
     else:
         L.append("No SMPI simulation has finished yet.\n")
+    for cfg, got in variants.items():
+        L.append("## SMPI with `--cfg %s`\n" % cfg)
+        L.append("Points run with this SimGrid option besides the project's (`radixk-sim --cfg`; why: "
+                 "docs/scale.md, \"SimGrid's solver at thousands of flows per link\"). Where the same point "
+                 "also ran with the default options, the two are compared: the option's cost in accuracy.\n")
+        L.append("| machine | p | MP | placement | k | SMPI, this option | SMPI, default | option / default - 1 "
+                 "| model | model error |")
+        L.append("|---|---|---|---|---|---|---|---|---|---|")
+        for key in sorted(got):
+            m, p, mp, k, s = key
+            t, d, mt = got[key], smpi_seed.get(key), model_seed.get(key)
+            L.append("| %s | %d | %s | %s | %d | %.4f | %s | %s | %s | %s |" % (
+                m, p, mp, s, k, 1e3 * t, "%.4f" % (1e3 * d) if d is not None else
+                ("failed" if key in failed else ""), "%+.2e" % (t / d - 1) if d is not None else "",
+                "%.4f" % (1e3 * mt) if mt is not None else "", pct(mt / t - 1) if mt is not None else ""))
+        L.append("")
     L.append("## Table 1 in full\n")
     L.append("Every cell of the paper's tables. model: the model engine's target k (placements it rests "
              "on); SMPI: study 1's target k where its row ran with SMPI; confirmed: SMPI's faster of the "
@@ -223,15 +259,22 @@ def report(out, args, rows, model_seed, smpi_seed, model_cells, smpi_cells, ptab
                     wins = []
                     for s in seeds:
                         st = [smpi_seed.get((m, p, mp, k, s)) for k in row["ks"]]
+                        mark = ""
+                        for cfg, got in variants.items():  # a pair completed only with an option
+                            if any(t is None for t in st) and all((m, p, mp, k, s) in got for k in row["ks"]):
+                                st, mark = [got[(m, p, mp, k, s)] for k in row["ks"]], "†"
                         if all(t is not None for t in st):
-                            wins.append(row["ks"][0] if st[0] <= st[1] else row["ks"][1])
-                    conf = ",".join(str(w) for w in wins)
+                            wins.append("%d%s" % (row["ks"][0] if st[0] <= st[1] else row["ks"][1], mark))
+                    conf = ",".join(wins)
                 parts.append(conf)
                 cells.append(" / ".join(parts))
             L.append("| %s | %d | %s |" % (m, p, " | ".join(cells)))
     L.append("")
     L.append("Cells with a complete row: model %d of 144 (%d agree with the paper), SMPI %d (%d agree).\n" % (
         counts["model"][1], counts["model"][0], counts["smpi"][1], counts["smpi"][0]))
+    if variants:
+        L.append("†: SMPI's choice from points run with a SimGrid option (sections above), where the default "
+                 "options did not complete the pair.\n")
     study.write_report(out, L, "confirm.py", args.argv)
 
 
@@ -249,6 +292,10 @@ def main(argv=None):
                          "ones of their p (issue 13 asks for at least one confirmed cell per machine and "
                          "size at 4,096, and at a given p each machine and size is one cell)")
     ap.add_argument("--max-cells", type=int, help="run at most this many cells (in plan order)")
+    ap.add_argument("--smpi-cfg", metavar="KEY:VALUE",
+                    help="run the planned SMPI points with this SimGrid option too (radixk-sim --cfg; e.g. "
+                         "maxmin/precision:1e-3 where SimGrid 3.32's solver fails, docs/scale.md): points of "
+                         "their own, reported beside the default ones, never mixed with them")
     ap.add_argument("--list", action="store_true", help="print the plan, run nothing")
     ap.add_argument("--model", default=os.path.join(RESULTS, "ktune-model"),
                     help="the model's study 1 folder (default experiments/results/ktune-model)")
@@ -279,7 +326,9 @@ def main(argv=None):
     todo = run_order(rows, args.every_cell)
     if args.max_cells is not None:
         todo = todo[:args.max_cells]
-    pts = [pt for r in todo for pt in points_of(r, seeds, args.payload)]
+    if args.smpi_cfg is not None and (":" not in args.smpi_cfg or args.smpi_cfg.startswith(":")):
+        ap.error("--smpi-cfg %r: give a SimGrid option as KEY:VALUE, e.g. maxmin/precision:1e-3" % args.smpi_cfg)
+    pts = [pt for r in todo for pt in points_of(r, seeds, args.payload, args.smpi_cfg)]
     if args.list:
         for r in rows:
             print("%-9s p=%-6d %2s MP  %-10s gap %-8s %s" % (
@@ -298,7 +347,8 @@ def main(argv=None):
     smpi_cells, study_seed = load_cells(args.smpi_study, "smpi")
     for key, t in study_seed.items():
         smpi_seed.setdefault(key, t)
-    report(out, args, rows, model_seed, smpi_seed, model_cells, smpi_cells, ptab, seeds, load_failed(out))
+    variants = {cfg: load_cells(out, "smpi", cfg)[1] for cfg in cfg_variants(out)}
+    report(out, args, rows, model_seed, smpi_seed, model_cells, smpi_cells, ptab, seeds, load_failed(out), variants)
     sys.stderr.write("report: %s\n" % os.path.join(out, "report.md"))
     return 0
 

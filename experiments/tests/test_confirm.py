@@ -9,7 +9,9 @@ apart) qualify, and jaguar 8 MP (19.7% apart), which does not. Checked: the plan
 error, "differs", SMPI's gap, and SMPI's choice (64) in Table 1's confirmed column; Table 1 has
 every cell of the paper's tables; a point recorded as failed is counted in the plan and listed
 with its exit code; --every-cell plans the cell that does not qualify too, after the one that
-does; --engine model and a missing model folder are refused before anything runs.
+does; points run with a SimGrid option (--smpi-cfg) get a section of their own, compared with
+the default where both ran, and mark Table 1's choice where only they complete a pair; a
+malformed option, --engine model and a missing model folder are refused before anything runs.
 """
 import json
 import os
@@ -112,6 +114,32 @@ def main():
         cells = [c.strip() for c in row.split("|")[3:-1]]
         check(len(cells) == 4 and cells[1].endswith("/ 64"), "8 MP cell: SMPI's choice 64 confirmed: %r" % row)
         check("128 (2)" in cells[1], "8 MP cell: the model's target 128 on 2 placements: %r" % row)
+
+        # Points run with a SimGrid option (--smpi-cfg): jaguar's pair, whose k = 128 failed with the
+        # default options; k = 64 also ran with them (12.0 ms both ways). Reported in a section of
+        # their own, compared with the default where both ran, and Table 1's choice marked with †.
+        cfg = "maxmin/precision:1e-3"
+        with_cfg = [dict(point("jaguar", k, 1), cfg=cfg) for k in (128, 64)]
+        with open(os.path.join(out, "results.jsonl"), "a") as f:
+            for pt, t in zip(with_cfg, (9.0e-3, 12.0e-3)):
+                f.write(json.dumps(rec(pt, t)) + "\n")
+            f.write(json.dumps(rec(point("jaguar", 64, 1), 12.0e-3)) + "\n")
+        p = run(*common, "--report-only")
+        check(p.returncode == 0, "--report-only with option points exits 0: " + p.stderr)
+        rep = open(os.path.join(out, "report.md")).read()
+        check("## SMPI with `--cfg maxmin/precision:1e-3`" in rep, "a section for the option's points")
+        check("| jaguar | 4096 | 8 | 1 | 64 | 12.0000 | 12.0000 | +0.00e+00 | 12.1000 | +0.83% |" in rep,
+              "k = 64 with the option against the default: %r" % rep.split("## SMPI with")[-1][:600])
+        check("| jaguar | 4096 | 8 | 1 | 128 | 9.0000 | failed |  | 10.1000 | +12.22% |" in rep,
+              "k = 128 with the option, failed with the default")
+        check("| jaguar | 4096 | 8 | 128, 64 | +19.70% | 2 | no | 1 of 2, 1 failed, 2 with `" + cfg + "` |" in rep,
+              "the plan counts the option's runs apart")
+        check("| 1 | 64 | 10.0000 | 10.6000 | +6.00% |" in rep and "2 SMPI simulations: |error|" not in rep and
+              "3 SMPI simulations: |error|" in rep, "the default points' summary does not count the option's")
+        row = next((l for l in rep.split("## Table 1 in full")[1].splitlines() if l.startswith("| jaguar | 4096 |")), "")
+        check(row.split("|")[4].strip().endswith("/ 128†"), "jaguar's cell: SMPI's choice with the option: %r" % row)
+        p = run(*common, "--smpi-cfg", "precision", "--list")
+        check(p.returncode != 0 and "KEY:VALUE" in p.stderr, "--smpi-cfg without a colon refused: " + p.stderr)
 
         p = run(*common, "--engine", "model", "--list")
         check(p.returncode != 0 and "--engine model" in p.stderr, "--engine model refused: " + p.stderr)
