@@ -1122,7 +1122,16 @@ Task<void> BasicCompositor<F, T>::compose_task(T& tr, const EncodedView<F>& imag
 
   // --- rounds
   PixelRange region = full_range(size);
-  std::vector<Box> group_boxes;
+  // The union rectangles of the blocks' boxes (O(p) of them for the global partition) are made
+  // and dropped before the next co_await: a rank that keeps them while it waits keeps them while
+  // every other rank waits too, which in the model engine (every rank in one process) was
+  // O(p) a rank, O(p^2) in all (14 GB at jaguar 8,192 with balancing).
+  auto partition_of_blocks = [&](int first, int end, int step, const PixelRange& within, int parts) {
+    std::vector<Box> group_boxes;
+    for (int b = first; b < end; b += step) block_union(s, order, b, step, group_boxes);
+    std::vector<Box>().swap(scratch_boxes_);
+    return partition_rows(group_boxes, size, within, parts);
+  };
   std::vector<PixelRange> ranges, in_ranges;
   std::vector<int> members;
   for (int r = 0; r < s.rounds(); ++r) {
@@ -1140,9 +1149,7 @@ Task<void> BasicCompositor<F, T>::compose_task(T& tr, const EncodedView<F>& imag
       // the union of the block's boxes.
       const int stride = s.stride(r);
       const int span = stride * k;
-      group_boxes.clear();
-      for (int b = u - (u % span); b < u - (u % span) + span; b += stride) block_union(s, order, b, stride, group_boxes);
-      const Partition part = partition_rows(group_boxes, size, region, k);
+      const Partition part = partition_of_blocks(u - (u % span), u - (u % span) + span, stride, region, k);
       ranges = part.parts;
       rs.predicted_imbalance = part.imbalance;
     } else {
@@ -1163,9 +1170,7 @@ Task<void> BasicCompositor<F, T>::compose_task(T& tr, const EncodedView<F>& imag
       // meets in the region.
       const int next_stride = s.stride(r + 1);
       const int q = s.participants();
-      group_boxes.clear();
-      for (int b = 0; b < q; b += next_stride) block_union(s, order, b, next_stride, group_boxes);
-      const Partition global = partition_rows(group_boxes, size, rs.region, k);
+      const Partition global = partition_of_blocks(0, q, next_stride, rs.region, k);
       // Member me holds ranges[me] (local); it must end up with global[me].
       std::vector<PixelRange> send_ranges(static_cast<std::size_t>(k)), recv_ranges(static_cast<std::size_t>(k));
       auto inter = [](const PixelRange& a, const PixelRange& b) {
