@@ -102,6 +102,11 @@ constexpr std::uint64_t kProgramBytes = 16u << 20;
 constexpr std::uint64_t kEngineBytesPerRank = 64 * 1024;
 constexpr std::uint64_t kBytesPerMessage = 1024;
 constexpr std::uint64_t kInputBytesPerRank = 256, kInputBytesPerRow = 16;
+// Balancing gathers every rank's boxes on every rank (4 int64 each, the allgatherv's result) and
+// each rank partitions from them: with every rank in this process that is p^2 boxes. Measured
+// (peak RSS, 2026-12-22, after 420df1a): jaguar p = 2,048, 32 MP, k auto, --lb on 457 MB against
+// 175 MB with --lb off, 67 B a gathered box; rounded up.
+constexpr std::uint64_t kBytesPerGatheredBox = 80;
 
 /// Rows of nonempty pixels of one rank (what its index costs): synthetic, its boxes' rows; volume,
 /// the projection of a kd block (about 1 / cbrt(p) of the volume per axis, at most sqrt(3) of that
@@ -122,15 +127,23 @@ void check_memory(const ModelRun& run, const ParsedRun& pr, int p) {
   const Schedule s = make_schedule(pr.setup.cfg, p, pr.setup.size);
   std::int64_t messages = 1;  // the fold's
   for (int k : s.ks()) messages += k - 1;
-  const std::uint64_t need = model_memory_estimate(p, rows_per_rank(pr.opt, pr.setup.size, p), messages);
+  const ComposeConfig& cfg = pr.setup.cfg;
+  const bool balances = cfg.balance == BalancePolicy::on ||
+                        (cfg.balance == BalancePolicy::automatic && p <= cfg.lb_max_procs);
+  const std::int64_t gathered = balances ? static_cast<std::int64_t>(p) * std::max(1, pr.opt.boxes_per_rank) : 0;
+  const std::uint64_t need = model_memory_estimate(p, rows_per_rank(pr.opt, pr.setup.size, p), messages, gathered);
   const double need_gib = static_cast<double>(need) / (1024.0 * 1024.0 * 1024.0);
   const double avail = mem_available_gib();
   if (avail > 0 && need_gib > avail) {
-    char msg[400];
+    char why[160] = "";
+    if (gathered > 0)
+      std::snprintf(why, sizeof why, ", of which %.0f KiB for balancing: every rank's copy of all ranks' boxes",
+                    static_cast<double>(kBytesPerGatheredBox) * static_cast<double>(gathered) / 1024.0);
+    char msg[600];
     std::snprintf(msg, sizeof msg,
-                  "--procs %d: the model engine would need about %.1f GiB (estimate: %.0f KiB per rank), %.1f GiB "
-                  "are available; use fewer ranks or a smaller image (--no-limit-check to try anyway)",
-                  p, need_gib, static_cast<double>(need) / 1024.0 / p, avail);
+                  "--procs %d: the model engine would need about %.1f GiB (estimate: %.0f KiB per rank%s), %.1f GiB "
+                  "are available; use fewer ranks or a smaller image%s (--no-limit-check to try anyway)",
+                  p, need_gib, static_cast<double>(need) / 1024.0 / p, why, avail, gathered > 0 ? ", or --lb off" : "");
     throw Error(msg);
   }
 }
@@ -227,11 +240,13 @@ int run_frames(const ParsedRun& pr, models::NetTopology& topo, int p, const std:
 
 }  // namespace
 
-std::uint64_t model_memory_estimate(std::int64_t p, std::int64_t index_rows, std::int64_t messages_per_rank) {
+std::uint64_t model_memory_estimate(std::int64_t p, std::int64_t index_rows, std::int64_t messages_per_rank,
+                                    std::int64_t gathered_boxes_per_rank) {
   const std::uint64_t input =
       kInputBytesPerRank + kInputBytesPerRow * static_cast<std::uint64_t>(std::max<std::int64_t>(index_rows, 0) + 1);
   const std::uint64_t per_rank =
-      kEngineBytesPerRank + input + kBytesPerMessage * static_cast<std::uint64_t>(std::max<std::int64_t>(messages_per_rank, 0));
+      kEngineBytesPerRank + input + kBytesPerMessage * static_cast<std::uint64_t>(std::max<std::int64_t>(messages_per_rank, 0)) +
+      kBytesPerGatheredBox * static_cast<std::uint64_t>(std::max<std::int64_t>(gathered_boxes_per_rank, 0));
   return kProgramBytes + static_cast<std::uint64_t>(std::max<std::int64_t>(p, 0)) * per_rank;
 }
 

@@ -565,12 +565,15 @@ if(TARGET radixk-sim)
   set(bad_model_memory --machine intrepid --procs 32768 --megapixels 64 --boxes-per-rank 100000 --k auto
                        --engine model --dry-run)
   set(pat_model_memory "--procs 32768: the model engine would need about [0-9.]+ GiB \\(estimate: [0-9]+ KiB per rank\\)")
+  # Balancing gathers every rank's boxes on every rank: p^2 boxes in one process (80 GiB here).
+  set(bad_model_memory_lb --machine jaguar --procs 32768 --megapixels 8 --k auto --lb on --engine model --dry-run)
+  set(pat_model_memory_lb "--procs 32768: the model engine would need about [0-9.]+ GiB \\(estimate: [0-9]+ KiB per rank, of which [0-9]+ KiB for balancing.*or --lb off")
   set(bad_model_resolve_fraction ${model_base} --model-resolve-fraction -0.5)
   set(pat_model_resolve_fraction "--model-resolve-fraction -0.5.*: give a finite number >= 0")
   set(bad_model_resolve_smpi --machine lens --procs 4 --width 16 --height 16 --k 2 --model-resolve-fraction 0.1)
   set(pat_model_resolve_smpi "--model-resolve-fraction is the model engine's; with --engine smpi")
   foreach(case engine payload_real trace cfg check output save_inputs inputs start_raster phase_log fattree
-               run_option memory resolve_fraction resolve_smpi)
+               run_option memory memory_lb resolve_fraction resolve_smpi)
     add_test(NAME sim_model_rejects_${case} COMMAND sh ${fail_script} "${pat_model_${case}}"
                                                     $<TARGET_FILE:radixk-sim> ${bad_model_${case}})
     set_tests_properties(sim_model_rejects_${case} PROPERTIES LABELS "sim;model" TIMEOUT 60
