@@ -127,10 +127,8 @@ void check_memory(const ModelRun& run, const ParsedRun& pr, int p) {
   const Schedule s = make_schedule(pr.setup.cfg, p, pr.setup.size);
   std::int64_t messages = 1;  // the fold's
   for (int k : s.ks()) messages += k - 1;
-  const ComposeConfig& cfg = pr.setup.cfg;
-  const bool balances = cfg.balance == BalancePolicy::on ||
-                        (cfg.balance == BalancePolicy::automatic && p <= cfg.lb_max_procs);
-  const std::int64_t gathered = balances ? static_cast<std::int64_t>(p) * std::max(1, pr.opt.boxes_per_rank) : 0;
+  const std::int64_t gathered =
+      pr.setup.cfg.may_balance(p) ? static_cast<std::int64_t>(p) * std::max(1, pr.opt.boxes_per_rank) : 0;
   const std::uint64_t need = model_memory_estimate(p, rows_per_rank(pr.opt, pr.setup.size, p), messages, gathered);
   const double need_gib = static_cast<double>(need) / (1024.0 * 1024.0 * 1024.0);
   const double avail = mem_available_gib();

@@ -1065,8 +1065,7 @@ Task<void> BasicCompositor<F, T>::compose_task(T& tr, const EncodedView<F>& imag
   // --- balancing decision
   bool balance = false;
   const double threshold = cfg.lb_threshold >= 0 ? cfg.lb_threshold : cfg.table ? cfg.table->lb_threshold_L : 0.5;
-  const bool may_balance =
-      cfg.balance == BalancePolicy::on || (cfg.balance == BalancePolicy::automatic && p <= cfg.lb_max_procs);
+  const bool may_balance = cfg.may_balance(p);
   // Interlacing (balance off) measures L too: what it does to the load.
   if ((may_balance || cfg.interlace.on()) && s.rounds() > 0) {
     const double t0 = now();

@@ -122,6 +122,11 @@ struct ComposeConfig {
   /// Negative: the table's threshold when a table is given, else 0.5.
   double lb_threshold = -1;
   int lb_max_procs = 512;
+  /// Whether a frame on p ranks may balance (on, or automatic within lb_max_procs): it then
+  /// measures L and, balancing, gathers every rank's boxes.
+  bool may_balance(int p) const {
+    return balance == BalancePolicy::on || (balance == BalancePolicy::automatic && p <= lb_max_procs);
+  }
   PayloadWork payload = PayloadWork::pixels;
   /// Row interlacing (interlace.hpp): none, or blocks of B rows permuted
   /// before the rounds and restored after them. Needs balance off.
