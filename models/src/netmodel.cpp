@@ -97,8 +97,7 @@ std::uint32_t NetTopology::route_id(int rank_a, int rank_b) {
     route_holds_.push_back(0);
   }
   route_of_pair_.try_emplace(key, id);
-  route_pair_[id] = key;
-  route_holds_[id] = 0;
+  route_pair_[id] = key;  // (its holds are 0: a new number, or one let go by all)
   RouteInfo r;
   route_scratch_.clear();
   rp::expected_route_keys(machine_, alloc_, na, nb, route_scratch_);
