@@ -102,10 +102,14 @@ constexpr std::uint64_t kProgramBytes = 16u << 20;
 constexpr std::uint64_t kEngineBytesPerRank = 64 * 1024;
 constexpr std::uint64_t kBytesPerMessage = 1024;
 constexpr std::uint64_t kInputBytesPerRank = 256, kInputBytesPerRow = 16;
-// Balancing gathers every rank's boxes on every rank (4 int64 each, the allgatherv's result) and
-// each rank partitions from them: with every rank in this process that is p^2 boxes. Measured
-// (peak RSS, 2026-12-22, after 420df1a): jaguar p = 2,048, 32 MP, k auto, --lb on 457 MB against
-// 175 MB with --lb off, 67 B a gathered box; rounded up.
+// Balancing gathers every rank's boxes (4 int64 each, the allgatherv's result); the model engine
+// gives every rank one copy (ModelTransport::allgatherv_shared) and the compositor memoizes the
+// partitions in it, so it is counted once, not per rank (before 2026-12-22 it was per rank: p^2
+// boxes). 80 B a box rounds up the copy (32 B), the block unions and partitions made from it.
+// Balancing's redistribution adds up to k - 1 messages a round but the last (counted as messages).
+// Measured (peak RSS, 2026-12-22): jaguar, 32 MP, k auto, --lb on / --lb off: 90 / 74 MiB at
+// p = 1,024, 545 / 456 MiB at 4,096, 1,259 / 861 MiB at 8,192; estimated 134 / 113, 1,056 / 804
+// and 2,599 / 1,590 MiB.
 constexpr std::uint64_t kBytesPerGatheredBox = 80;
 
 /// Rows of nonempty pixels of one rank (what its index costs): synthetic, its boxes' rows; volume,
@@ -125,18 +129,19 @@ std::int64_t rows_per_rank(const FrameOptions& opt, const ImageSize& size, int p
 void check_memory(const ModelRun& run, const ParsedRun& pr, int p) {
   if (!run.limit_check) return;
   const Schedule s = make_schedule(pr.setup.cfg, p, pr.setup.size);
+  const bool may_balance = pr.setup.cfg.may_balance(p);
   std::int64_t messages = 1;  // the fold's
-  for (int k : s.ks()) messages += k - 1;
-  const std::int64_t gathered =
-      pr.setup.cfg.may_balance(p) ? static_cast<std::int64_t>(p) * std::max(1, pr.opt.boxes_per_rank) : 0;
+  for (int r = 0; r < s.rounds(); ++r)
+    messages += (s.k(r) - 1) * (may_balance && r + 1 < s.rounds() ? 2 : 1);  // + the redistribution's
+  const std::int64_t gathered = may_balance ? static_cast<std::int64_t>(p) * std::max(1, pr.opt.boxes_per_rank) : 0;
   const std::uint64_t need = model_memory_estimate(p, rows_per_rank(pr.opt, pr.setup.size, p), messages, gathered);
   const double need_gib = static_cast<double>(need) / (1024.0 * 1024.0 * 1024.0);
   const double avail = mem_available_gib();
   if (avail > 0 && need_gib > avail) {
     char why[160] = "";
     if (gathered > 0)
-      std::snprintf(why, sizeof why, ", of which %.0f KiB for balancing: every rank's copy of all ranks' boxes",
-                    static_cast<double>(kBytesPerGatheredBox) * static_cast<double>(gathered) / 1024.0);
+      std::snprintf(why, sizeof why, ", and %.0f MiB for balancing's gathered boxes",
+                    static_cast<double>(kBytesPerGatheredBox) * static_cast<double>(gathered) / 1048576.0);
     char msg[600];
     std::snprintf(msg, sizeof msg,
                   "--procs %d: the model engine would need about %.1f GiB (estimate: %.0f KiB per rank%s), %.1f GiB "
@@ -239,13 +244,13 @@ int run_frames(const ParsedRun& pr, models::NetTopology& topo, int p, const std:
 }  // namespace
 
 std::uint64_t model_memory_estimate(std::int64_t p, std::int64_t index_rows, std::int64_t messages_per_rank,
-                                    std::int64_t gathered_boxes_per_rank) {
+                                    std::int64_t gathered_boxes) {
   const std::uint64_t input =
       kInputBytesPerRank + kInputBytesPerRow * static_cast<std::uint64_t>(std::max<std::int64_t>(index_rows, 0) + 1);
   const std::uint64_t per_rank =
-      kEngineBytesPerRank + input + kBytesPerMessage * static_cast<std::uint64_t>(std::max<std::int64_t>(messages_per_rank, 0)) +
-      kBytesPerGatheredBox * static_cast<std::uint64_t>(std::max<std::int64_t>(gathered_boxes_per_rank, 0));
-  return kProgramBytes + static_cast<std::uint64_t>(std::max<std::int64_t>(p, 0)) * per_rank;
+      kEngineBytesPerRank + input + kBytesPerMessage * static_cast<std::uint64_t>(std::max<std::int64_t>(messages_per_rank, 0));
+  return kProgramBytes + static_cast<std::uint64_t>(std::max<std::int64_t>(p, 0)) * per_rank +
+         kBytesPerGatheredBox * static_cast<std::uint64_t>(std::max<std::int64_t>(gathered_boxes, 0));
 }
 
 void validate_model_run(const ModelRun& run, const std::vector<std::string>& args) {

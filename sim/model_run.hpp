@@ -46,9 +46,9 @@ int run_model(const ModelRun& run, const std::vector<std::string>& args);
 /// engine's per-rank state and the network model's per-message state (model_run.cpp says how the
 /// figures were measured). `index_rows` is a rank's rows of nonempty pixels (its index costs
 /// about two runs per row); `messages_per_rank` what a rank sends in a frame (the sum of k - 1
-/// over the rounds, plus the fold's); `gathered_boxes_per_rank` the boxes balancing gathers on
-/// each rank (p x boxes per rank when it balances, else 0).
+/// over the rounds, plus the fold's and balancing's redistribution); `gathered_boxes` the boxes
+/// balancing gathers (p x boxes per rank when it may balance, else 0), held once for all ranks.
 std::uint64_t model_memory_estimate(std::int64_t p, std::int64_t index_rows, std::int64_t messages_per_rank,
-                                    std::int64_t gathered_boxes_per_rank = 0);
+                                    std::int64_t gathered_boxes = 0);
 
 }  // namespace radixk::sim

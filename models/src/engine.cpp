@@ -24,6 +24,7 @@ const char* op_name(ModelTransport::Op op) {
     case ModelTransport::Op::allreduce_sum: return "allreduce_sum";
     case ModelTransport::Op::allgather: return "allgather";
     case ModelTransport::Op::allgatherv: return "allgatherv";
+    case ModelTransport::Op::allgatherv_shared: return "allgatherv (shared)";
     case ModelTransport::Op::barrier: return "barrier";
   }
   return "?";
@@ -110,6 +111,11 @@ Awaiter ModelTransport::allgatherv(const std::int64_t* in, int n, std::int64_t* 
                                    const int* displs) {
   return Awaiter(this, Op::allgatherv, {.n = n, .in = in, .out = out, .counts = counts, .displs = displs});
 }
+Awaiter ModelTransport::allgatherv_shared(const std::int64_t* in, int n, const int* counts, const int* displs,
+                                          std::shared_ptr<const Gathered>* out) {
+  return Awaiter(this, Op::allgatherv_shared, {.n = n, .in = in, .out = out, .counts = counts, .displs = displs});
+}
+bool ModelTransport::shares_gathers() const { return world_->opt_.share_gathers; }
 Awaiter ModelTransport::barrier() { return Awaiter(this, Op::barrier, {}); }
 
 bool ModelTransport::Awaiter::satisfied() const {
@@ -328,7 +334,8 @@ void ModelWorld::arrive(Awaiter& a) {
     coll_op_ = a.op_;
     coll_n_ = a.n_;
     coll_time_ = t.clock_;
-  } else if (a.op_ != coll_op_ || (a.op_ != ModelTransport::Op::allgatherv && a.n_ != coll_n_)) {
+  } else if (a.op_ != coll_op_ || (a.op_ != ModelTransport::Op::allgatherv &&
+                                    a.op_ != ModelTransport::Op::allgatherv_shared && a.n_ != coll_n_)) {
     throw Error("model engine: rank " + std::to_string(t.rank_) + " enters " + op_name(a.op_) + " of " +
                 std::to_string(a.n_) + " elements while " + std::to_string(coll_arrived_) + " ranks are in " +
                 op_name(coll_op_) + " of " + std::to_string(coll_n_) +
@@ -375,7 +382,8 @@ void ModelWorld::finish_collective() {
       cost = collective_cost(coll_op_, sizeof(int));
       break;
     }
-    case Op::allgatherv: {
+    case Op::allgatherv:
+    case Op::allgatherv_shared: {
       // Every rank must pass the same counts and displacements (rank 0's are used).
       const int* counts = aw(0).counts_;
       const int* displs = aw(0).displs_;
@@ -393,9 +401,19 @@ void ModelWorld::finish_collective() {
       for (int r = 0; r < p_; ++r)
         if (counts[r])
           std::memcpy(all.data() + displs[r], aw(r).in_, static_cast<std::size_t>(counts[r]) * sizeof(std::int64_t));
+      cost = cost_allgatherv(block);
+      if (coll_op_ == Op::allgatherv_shared) {  // one result for every rank
+        auto g = std::make_shared<Gathered>();
+        g->data = std::move(all);
+        g->counts.assign(counts, counts + p_);
+        g->displs.assign(displs, displs + p_);
+        g->shared = true;
+        const std::shared_ptr<const Gathered> shared = std::move(g);
+        for (int r = 0; r < p_; ++r) *static_cast<std::shared_ptr<const Gathered>*>(aw(r).out_) = shared;
+        break;
+      }
       for (int r = 0; r < p_; ++r)
         if (extent) std::memcpy(aw(r).out_, all.data(), extent * sizeof(std::int64_t));
-      cost = cost_allgatherv(block);
       break;
     }
     case Op::barrier: cost = collective_cost(coll_op_, 0); break;
@@ -839,6 +857,7 @@ double ModelWorld::cost_barrier() {
 
 double ModelWorld::collective_cost(ModelTransport::Op op, std::size_t bytes) {
   using Op = ModelTransport::Op;
+  if (op == Op::allgatherv_shared) op = Op::allgatherv;  // timed alike
   const std::uint64_t key = (static_cast<std::uint64_t>(op) << 56) ^ static_cast<std::uint64_t>(bytes);
   if (op != Op::allgatherv) {
     auto it = costs_.find(key);

@@ -30,11 +30,12 @@ struct Frame {
   VisibilityOrder order = VisibilityOrder::identity(1);
 };
 
-Frame synthetic_frame(int p, ImageSize size, std::uint64_t seed) {
+Frame synthetic_frame(int p, ImageSize size, std::uint64_t seed, int boxes_per_rank = 1) {
   rm::SyntheticParams sp;
   sp.size = size;
   sp.p = p;
   sp.seed = seed;
+  sp.boxes_per_rank = boxes_per_rank;
   Frame f;
   f.images.resize(static_cast<std::size_t>(p));
   for (int r = 0; r < p; ++r) {
@@ -145,6 +146,51 @@ TEST(EngineFrame, BalancingAndDirectSendTile) {
   }
 }
 
+
+// Balancing with the gathered boxes shared by every rank (the default: partitions and block
+// unions memoized once for all ranks) gives every rank what it gets with a copy a rank and no
+// memo (share_gathers = false, as under MPI): the same pieces, partitions, bytes and times, to
+// the last bit. Several boxes a rank, primes and non-powers of two, mixed k lists.
+TEST(EngineFrame, SharedGathersBalanceAsACopyARankDoes) {
+  const ImageSize size{160, 123};
+  for (int p : {5, 12, 17, 32, 48}) {
+    for (const char* k : {"2", "4", "8", "auto"}) {
+      SCOPED_TRACE("p = " + std::to_string(p) + ", k = " + k);
+      Machine m("lens", p);
+      const Frame f = synthetic_frame(p, size, 11, 3);
+      ComposeConfig cfg = config(k, BalancePolicy::on);
+      const std::vector<KTable> tables = builtin_ktables();
+      cfg.table = &find_table(tables, "lens");
+      rm::EngineOptions shared, copies;
+      copies.share_gathers = false;
+      const auto a = rm::simulate_frame<RGBA32F>(m.topo, f.images, f.boxes, f.order, cfg, shared);
+      const auto b = rm::simulate_frame<RGBA32F>(m.topo, f.images, f.boxes, f.order, cfg, copies);
+      expect_tiles(a, size);
+      ASSERT_EQ(a.size(), b.size());
+      int moved = 0;  // ranks whose final piece is not the even split's: balancing did something
+      const Schedule s = make_schedule(cfg, p, size);
+      for (std::size_t r = 0; r < a.size(); ++r) {
+        EXPECT_TRUE(a[r].balanced);
+        EXPECT_EQ(a[r].final_piece, b[r].final_piece) << "rank " << r;
+        EXPECT_EQ(a[r].total_s, b[r].total_s) << "rank " << r;
+        EXPECT_EQ(a[r].bytes_sent(), b[r].bytes_sent()) << "rank " << r;
+        ASSERT_EQ(a[r].rounds.size(), b[r].rounds.size());
+        for (std::size_t i = 0; i < a[r].rounds.size(); ++i) {
+          EXPECT_EQ(a[r].rounds[i].piece, b[r].rounds[i].piece) << "rank " << r << " round " << i;
+          EXPECT_EQ(a[r].rounds[i].predicted_imbalance, b[r].rounds[i].predicted_imbalance);
+          EXPECT_EQ(a[r].rounds[i].redistributed_bytes, b[r].rounds[i].redistributed_bytes);
+        }
+        const int v = f.order.position_of(static_cast<int>(r));
+        if (s.participates(v) && !a[r].rounds.empty() &&
+            a[r].rounds[0].piece != s.piece(v, 0, s.index_in_group(v, 0), size))
+          ++moved;
+      }
+      if (p > 1) {
+        EXPECT_GT(moved, 0) << "no partition differs from the even split: the comparison shows nothing";
+      }
+    }
+  }
+}
 TEST(EngineFrame, ComputeChargesAdvanceTheClockAndRunsRepeat) {
   const int p = 16;
   const ImageSize size{256, 192};

@@ -565,9 +565,10 @@ if(TARGET radixk-sim)
   set(bad_model_memory --machine intrepid --procs 32768 --megapixels 64 --boxes-per-rank 100000 --k auto
                        --engine model --dry-run)
   set(pat_model_memory "--procs 32768: the model engine would need about [0-9.]+ GiB \\(estimate: [0-9]+ KiB per rank\\)")
-  # Balancing gathers every rank's boxes on every rank: p^2 boxes in one process (80 GiB here).
-  set(bad_model_memory_lb --machine jaguar --procs 32768 --megapixels 8 --k auto --lb on --engine model --dry-run)
-  set(pat_model_memory_lb "--procs 32768: the model engine would need about [0-9.]+ GiB \\(estimate: [0-9]+ KiB per rank, of which [0-9]+ KiB for balancing.*or --lb off")
+  # Balancing gathers every rank's boxes (once, shared by the ranks): 2.6 G boxes here, 195 GiB.
+  set(bad_model_memory_lb --machine jaguar --procs 32768 --megapixels 8 --boxes-per-rank 80000 --k auto --lb on
+                          --engine model --dry-run)
+  set(pat_model_memory_lb "--procs 32768: the model engine would need about [0-9.]+ GiB \\(estimate: [0-9]+ KiB per rank, and [0-9]+ MiB for balancing's gathered boxes\\).*or --lb off")
   set(bad_model_resolve_fraction ${model_base} --model-resolve-fraction -0.5)
   set(pat_model_resolve_fraction "--model-resolve-fraction -0.5.*: give a finite number >= 0")
   set(bad_model_resolve_smpi --machine lens --procs 4 --width 16 --height 16 --k 2 --model-resolve-fraction 0.1)

@@ -38,12 +38,14 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <concepts>
 #include <cstring>
 #include <deque>
 #include <functional>
 #include <limits>
 #include <memory>
 #include <numeric>
+#include <unordered_map>
 #include <vector>
 
 #include "radixk/composite.hpp"
@@ -135,6 +137,32 @@ class ByteArena {
     unsigned char b[16];
   };
   PixelBuffer<Chunk> buf_;
+};
+
+/// What every rank of a frame derives alike from the gathered boxes, kept in a shared Gathered
+/// (its `derived`) so that one rank computes it for all: the partitions of regions by blocks'
+/// boxes (a group's members compute the same ones), and per block stride the union rectangles of
+/// every block of the frame (the global partitions' input, the same for every group of a round).
+/// Valid because every rank composes a frame with the same schedule, order and image size.
+struct PartitionMemo {
+  struct Key {
+    int first, end, step, parts;
+    std::uint64_t begin, stop;
+    bool operator==(const Key&) const = default;
+  };
+  struct KeyHash {
+    std::size_t operator()(const Key& k) const noexcept {
+      std::uint64_t h = 0x9e3779b97f4a7c15ull;
+      for (std::uint64_t x : {static_cast<std::uint64_t>(static_cast<std::uint32_t>(k.first)),
+                              static_cast<std::uint64_t>(static_cast<std::uint32_t>(k.end)),
+                              static_cast<std::uint64_t>(static_cast<std::uint32_t>(k.step)),
+                              static_cast<std::uint64_t>(static_cast<std::uint32_t>(k.parts)), k.begin, k.stop})
+        h = (h ^ x) * 0x100000001b3ull + (h >> 29);
+      return static_cast<std::size_t>(h);
+    }
+  };
+  std::unordered_map<Key, Partition, KeyHash> partitions;
+  std::unordered_map<int, std::vector<Box>> unions;  // blocks [0, q) of each stride
 };
 
 }  // namespace detail
@@ -332,8 +360,9 @@ class BasicCompositor {
   std::vector<int> il_peers_;
   std::vector<std::unique_ptr<EncodedImage<F>>> il_compact_;
   SideArena side_;
-  std::vector<std::int64_t> all_boxes_;  // 4 per box, when balancing
-  std::vector<int> box_counts_, box_displs_;
+  // Every rank's boxes (4 int64 each), when balancing: gather_boxes' result, shared by every
+  // rank when the transport shares gathers (then the partitions are memoized in it, below).
+  std::shared_ptr<const Gathered> gathered_;
   RankStats stats_;
   double encode_s_ = 0;
   int p_ = 1;
@@ -386,9 +415,11 @@ void BasicCompositor<F, T>::boxes_of_positions(const Schedule& s, const Visibili
   // Boxes of participants [u0, u0 + count), with a folded partner's boxes
   // counted with the participant that absorbed it.
   out.clear();
+  const Gathered& g = *gathered_;
   auto add_rank = [&](int rank) {
-    for (int i = 0; i < box_counts_[static_cast<std::size_t>(rank)] / 4; ++i) {
-      const std::int64_t* b = &all_boxes_[static_cast<std::size_t>(box_displs_[static_cast<std::size_t>(rank)] + 4 * i)];
+    const auto ur = static_cast<std::size_t>(rank);
+    for (int i = 0; i < g.counts[ur] / 4; ++i) {
+      const std::int64_t* b = &g.data[static_cast<std::size_t>(g.displs[ur] + 4 * i)];
       out.push_back({b[0], b[1], b[2], b[3]});
     }
   };
@@ -408,17 +439,30 @@ Task<void> BasicCompositor<F, T>::gather_boxes(const std::vector<Box>& boxes, in
     mine.insert(mine.end(), {b.x0, b.y0, b.x1, b.y1});
   }
   int n = static_cast<int>(mine.size());
-  box_counts_.assign(static_cast<std::size_t>(p), 0);
-  box_displs_.assign(static_cast<std::size_t>(p), 0);
-  co_await t_->allgather(&n, box_counts_.data());
+  gathered_.reset();  // the last frame's (shared: the last holder frees it)
+  std::vector<int> counts(static_cast<std::size_t>(p), 0), displs(static_cast<std::size_t>(p), 0);
+  co_await t_->allgather(&n, counts.data());
   long long total = 0;
   for (int i = 0; i < p; ++i) {
-    box_displs_[static_cast<std::size_t>(i)] = static_cast<int>(total);
-    total += box_counts_[static_cast<std::size_t>(i)];
+    displs[static_cast<std::size_t>(i)] = static_cast<int>(total);
+    total += counts[static_cast<std::size_t>(i)];
   }
   if (total > (1LL << 30)) throw Error("too many boxes to gather for load balancing (" + std::to_string(total / 4) + ")");
-  all_boxes_.resize(static_cast<std::size_t>(total));
-  co_await t_->allgatherv(mine.data(), n, all_boxes_.data(), box_counts_.data(), box_displs_.data());
+  if constexpr (requires(T& t, std::shared_ptr<const Gathered>* out) {
+                  { t.shares_gathers() } -> std::convertible_to<bool>;
+                  t.allgatherv_shared(mine.data(), n, counts.data(), displs.data(), out);
+                }) {
+    if (t_->shares_gathers()) {
+      co_await t_->allgatherv_shared(mine.data(), n, counts.data(), displs.data(), &gathered_);
+      co_return;
+    }
+  }
+  auto g = std::make_shared<Gathered>();
+  g->data.resize(static_cast<std::size_t>(total));
+  co_await t_->allgatherv(mine.data(), n, g->data.data(), counts.data(), displs.data());
+  g->counts = std::move(counts);
+  g->displs = std::move(displs);
+  gathered_ = std::move(g);
 }
 
 template <class F, class T>
@@ -1121,15 +1165,35 @@ Task<void> BasicCompositor<F, T>::compose_task(T& tr, const EncodedView<F>& imag
 
   // --- rounds
   PixelRange region = full_range(size);
-  // The union rectangles of the blocks' boxes (O(p) of them for the global partition) are made
-  // and dropped before the next co_await: a rank that keeps them while it waits keeps them while
-  // every other rank waits too, which in the model engine (every rank in one process) was
-  // O(p) a rank, O(p^2) in all (14 GB at jaguar 8,192 with balancing).
+  // A rank's own union rectangles of the blocks' boxes (O(p) of them for the global partition)
+  // are made and dropped before the next co_await: a rank that keeps them while it waits keeps
+  // them while every other rank waits too (under SMPI every rank is in one process: O(p^2); 14 GB
+  // at jaguar 8,192 in the model engine before it shared them). With gathers shared by every
+  // rank (the model engine), partitions and the frame's block unions are memoized in the gathered
+  // boxes (detail::PartitionMemo): made once for all ranks, where every rank's global partition
+  // alone was O(p) work a rank, O(p^2) in one process.
   auto partition_of_blocks = [&](int first, int end, int step, const PixelRange& within, int parts) {
+    detail::PartitionMemo* memo = nullptr;
+    const detail::PartitionMemo::Key key{first, end, step, parts, within.begin, within.end};
+    if (gathered_->shared) {
+      if (!gathered_->derived) gathered_->derived = std::make_shared<detail::PartitionMemo>();
+      memo = static_cast<detail::PartitionMemo*>(gathered_->derived.get());
+      if (const auto it = memo->partitions.find(key); it != memo->partitions.end()) return it->second;
+    }
     std::vector<Box> group_boxes;
-    for (int b = first; b < end; b += step) block_union(s, order, b, step, group_boxes);
+    const std::vector<Box>* input = &group_boxes;
+    if (memo && first == 0 && end == s.participants()) {
+      const auto [it, fresh] = memo->unions.try_emplace(step);
+      if (fresh)
+        for (int b = first; b < end; b += step) block_union(s, order, b, step, it->second);
+      input = &it->second;
+    } else {
+      for (int b = first; b < end; b += step) block_union(s, order, b, step, group_boxes);
+    }
     std::vector<Box>().swap(scratch_boxes_);
-    return partition_rows(group_boxes, size, within, parts);
+    Partition part = partition_rows(*input, size, within, parts);
+    if (memo) memo->partitions.emplace(key, part);
+    return part;
   };
   std::vector<PixelRange> ranges, in_ranges;
   std::vector<int> members;

@@ -35,6 +35,13 @@
 //   t.allgather(const int* in, int* out)        one int per rank, out has size() of them
 //   t.allgatherv(const std::int64_t* in, int n, std::int64_t* out, const int* counts,
 //                const int* displs)             counts and displs in elements, per rank
+// and, optionally, for a transport that runs every rank in one process (the model engine):
+//   bool t.shares_gathers()                     whether the call below gives every rank one object
+//   t.allgatherv_shared(const std::int64_t* in, int n, const int* counts, const int* displs,
+//                       std::shared_ptr<const Gathered>* out)   awaitable: allgatherv's result as
+//                                               one Gathered that every rank's *out points to
+// (the same collective as allgatherv, timed the same; the compositor then derives what every
+// rank derives alike from the gathered boxes once, not once per rank).
 //
 // Bytes says whether a message's bytes are real (Bytes::real: the receiver
 // reads them) or only its size matters (Bytes::modeled: the modeled
@@ -42,8 +49,23 @@
 // payload's directory; a transport may then copy nothing).
 #pragma once
 
+#include <cstdint>
+#include <memory>
+#include <vector>
+
 namespace radixk {
 
 enum class Bytes { real, modeled };
+
+/// The result of an allgatherv of int64 blocks: every rank's block at its displacement, with the
+/// counts and displacements (elements). `shared`: one object that every rank of the frame holds
+/// (allgatherv_shared), so `derived`, what the compositor computes from it alike on every rank,
+/// is computed once for all of them; otherwise this rank's own copy and `derived` stays unused.
+struct Gathered {
+  std::vector<std::int64_t> data;
+  std::vector<int> counts, displs;
+  bool shared = false;
+  mutable std::shared_ptr<void> derived;
+};
 
 }  // namespace radixk

@@ -47,6 +47,10 @@ struct EngineOptions {
   /// ... looked for among this many of its messages spread evenly (first and last included).
   /// Also: allgatherv's ring times every round when p <= this, else p - 1 of the largest block.
   int collective_samples = 256;
+  /// allgatherv_shared hands every rank one Gathered (so the compositor derives from the gathered
+  /// boxes once for all ranks); false: the compositor gathers into a copy a rank, as under MPI
+  /// (the same results, p times the memory and the partition work; for tests).
+  bool share_gathers = true;
 };
 
 struct EngineStats {
@@ -101,9 +105,16 @@ class ModelTransport {
   Awaiter allreduce_sum(const double* in, double* out, int n);
   Awaiter allgather(const int* in, int* out);
   Awaiter allgatherv(const std::int64_t* in, int n, std::int64_t* out, const int* counts, const int* displs);
+  /// allgatherv whose result is one Gathered object every rank's *out points to (transport.hpp),
+  /// timed as allgatherv; counts and displs as there (copied into the result).
+  Awaiter allgatherv_shared(const std::int64_t* in, int n, const int* counts, const int* displs,
+                            std::shared_ptr<const Gathered>* out);
+  bool shares_gathers() const;
   Awaiter barrier();
 
-  enum class Op : std::uint8_t { wait_any, wait_all, wait, allreduce_max, allreduce_sum, allgather, allgatherv, barrier };
+  enum class Op : std::uint8_t {
+    wait_any, wait_all, wait, allreduce_max, allreduce_sum, allgather, allgatherv, allgatherv_shared, barrier
+  };
 
   /// What co_await gets. Lives in the coroutine frame while the rank is suspended.
   class Awaiter {
