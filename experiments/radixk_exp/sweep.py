@@ -336,6 +336,23 @@ def merge_parts(results, remove_jobs=()):
     return new
 
 
+def exit_reason(rc):
+    """A failed simulation's return code in words: a negative code is the
+    signal that killed it; SIGKILL that no timeout sent is most often the
+    kernel's out-of-memory killer, which the reason then says, with the fix."""
+    if rc is None or rc >= 0:
+        return "exit status %s" % rc
+    try:
+        name = signal.Signals(-rc).name
+    except ValueError:
+        name = "signal %d" % -rc
+    why = "killed by %s (exit status %d)" % (name, rc)
+    if -rc == signal.SIGKILL:
+        why += ("; with no timeout that is most often the kernel's out-of-memory killer (`dmesg` says): "
+                "run fewer simulations at once (--jobs 1) or a smaller point, then rerun with --retry-failed")
+    return why
+
+
 def _fmt_time(s):
     if s is None:
         return "?"
@@ -476,7 +493,7 @@ class Sweep:
             return None  # interrupted: record nothing, the rerun redoes it
         records = []
         if status == "ok" and rc != 0:
-            status, reason = "failed", "exit status %s" % rc
+            status, reason = "failed", exit_reason(rc)
         if status == "ok":
             try:
                 with open(os.path.join(run_dir, "result.jsonl"), "r", encoding="utf-8") as f:

@@ -41,6 +41,9 @@ with open(os.environ["FAKE_CALLS"], "a") as f:
 print("fake radixk-sim starting", flush=True)
 if "sleep" in opt:
     time.sleep(float(opt["sleep"]))
+if "killself" in opt:  # as the kernel's out-of-memory killer would
+    import signal
+    os.kill(os.getpid(), signal.SIGKILL)
 if "fail" in opt:
     print("error: asked to fail (p=%s) in %s by %s" % (opt.get("procs"), opt.get("run-dir"), sys.argv[0]),
           file=sys.stderr)
@@ -257,6 +260,17 @@ def main():
     check(summary["ran"] == 3 and summary["skipped"] == 2, "resume runs only the 3 unfinished points")
     check(sum(r["status"] == "failed" and "timeout" in r["reason"] for r in recs2.values()) == 2,
           "timeouts recorded as failures")
+
+    # a simulation killed by a signal: the reason names it; SIGKILL (no timeout) names the OOM killer
+    results3 = os.path.join(tmp, "killed.jsonl")
+    killed = {"machine": "fake", "procs": 8, "killself": True}
+    sweep.Sweep([killed], results3, runs, jobs=1, sim=fake, progress=False).run()
+    rk = sweep.read_results(results3)[sweep.point_key(killed)]
+    check(rk["status"] == "failed" and rk["returncode"] == -9 and "killed by SIGKILL" in rk["reason"]
+          and "out-of-memory killer" in rk["reason"] and "--retry-failed" in rk["reason"],
+          "a SIGKILLed simulation's reason names the signal and the likely OOM killer: %r" % rk.get("reason"))
+    check(sweep.exit_reason(3) == "exit status 3" and "SIGTERM" in sweep.exit_reason(-15)
+          and "out-of-memory" not in sweep.exit_reason(-15), "other exits keep their status; SIGTERM is named alone")
 
     merge_parts_checks(tmp)
 
