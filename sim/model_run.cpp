@@ -176,6 +176,7 @@ void make_inputs(const FrameOptions& opt, const ImageSize& size, int p, ModelInp
       const models::RowSpans fp = volume_footprint(*in.volume, in.volume->kd.block(r), opt.footprint_brick, true, data);
       if (!fp.box.empty()) in.boxes[static_cast<std::size_t>(r)].push_back(fp.box);
       encode_index_only_spans(size, fp.box.y0, fp.row_start, fp.spans, in.images[static_cast<std::size_t>(r)]);
+      in.images[static_cast<std::size_t>(r)].runs_mut().shrink_to_fit();  // kept all frame, p of them
     }
     return;
   }
@@ -185,6 +186,7 @@ void make_inputs(const FrameOptions& opt, const ImageSize& size, int p, ModelInp
   for (int r = 0; r < p; ++r) {
     in.boxes[static_cast<std::size_t>(r)] = models::boxes_for_rank(sp, r);
     encode_index_only(size, in.boxes[static_cast<std::size_t>(r)], in.images[static_cast<std::size_t>(r)]);
+    in.images[static_cast<std::size_t>(r)].runs_mut().shrink_to_fit();  // kept all frame, p of them
   }
 }
 

@@ -151,8 +151,8 @@ NetSim::NetSim(NetTopology& topology, NetModelOptions options) : topo_(topology)
 }
 
 NetSim::~NetSim() {
-  for (const Flow& f : flows_)
-    if (f.state != State::Done) topo_.let_go(f.route);
+  for (std::size_t i = 0; i < flows_.size(); ++i)
+    if (flows_[i].state != State::Done) topo_.let_go(flows_[i].route);
 }
 
 void NetSim::push_end(const Event& e) {

@@ -1,13 +1,17 @@
 // FlatMap (the model engine's channel and route tables) against std::unordered_map: random
 // inserts, finds and erases with colliding keys (a hash that keeps 6 bits), so probing over
 // tombstones and the rebuilds (growing, and in place when tombstones fill the table) are used.
+// Also ChunkedVector (the flows' and requests' array), at the end.
 #include "radixk/models/flat_map.hpp"
+#include "radixk/models/chunked_vector.hpp"
 
 #include <gtest/gtest.h>
 
 #include <cstdint>
 #include <random>
 #include <unordered_map>
+#include <utility>
+#include <vector>
 
 namespace rm = radixk::models;
 
@@ -78,4 +82,30 @@ TEST(FlatMap, GrowsToManyEntries) {
     EXPECT_EQ(*f, i);
   }
   EXPECT_EQ(flat.find(std::uint64_t{1} << 63), nullptr);
+}
+
+// ChunkedVector (chunked_vector.hpp), the flows' and requests' array: elements keep their index
+// and their address as it grows across chunks, and clear() empties it.
+TEST(ChunkedVector, GrowsAcrossChunksKeepingIndicesAndAddresses) {
+  rm::ChunkedVector<std::pair<std::uint64_t, double>, 3> v;  // chunks of 8: many boundaries
+  EXPECT_TRUE(v.empty());
+  const auto& first = v.emplace_back(7u, 0.5);
+  std::vector<const std::pair<std::uint64_t, double>*> at;
+  at.push_back(&first);
+  for (std::uint64_t i = 1; i < 1000; ++i) at.push_back(&v.push_back({i * 3, i * 0.25}));
+  ASSERT_EQ(v.size(), 1000u);
+  EXPECT_EQ(v[0].first, 7u);
+  EXPECT_EQ(v[0].second, 0.5);
+  for (std::uint64_t i = 1; i < 1000; ++i) {
+    ASSERT_EQ(v[i].first, i * 3) << i;
+    ASSERT_EQ(v[i].second, i * 0.25) << i;
+    ASSERT_EQ(&v[i], at[i]) << "element " << i << " moved as the array grew";
+  }
+  v[999].first = 42;
+  const auto& cv = v;
+  EXPECT_EQ(cv[999].first, 42u);
+  v.clear();
+  EXPECT_EQ(v.size(), 0u);
+  v.push_back({1, 2});
+  EXPECT_EQ(v[0].first, 1u);
 }

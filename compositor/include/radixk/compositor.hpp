@@ -1071,6 +1071,15 @@ Task<void> BasicCompositor<F, T>::exchange(const std::vector<int>& members, int 
   const double w1 = now();
   waited += w1 - w0;
   mark(how == Combine::blend ? Phase::wait : Phase::redistribute, round, w0, w1);
+  if (cfg.payload == PayloadWork::index_only) {
+    // The round's pieces and inner tree nodes are done with (the result holds the round's
+    // image). With real pixels they are kept for the next round to reuse; the modeled payload
+    // frees their indices, since there every rank may live in one process (SMPI, the model
+    // engine), where every rank's kept buffers add up between its rounds.
+    std::vector<SubImage<F>>().swap(pieces_);
+    for (std::size_t i = 0; i < nodes.size(); ++i)
+      if (nodes[i].parent >= 0) tree_[i]->release_index();
+  }
 }
 
 template <class F, class T>

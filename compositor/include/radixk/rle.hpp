@@ -151,6 +151,13 @@ class EncodedImage {
   void finish(std::uint64_t npixels) { npixels_ = npixels; }
   std::size_t pixel_capacity() const { return pixels_.capacity(); }
 
+  /// Frees the index's memory (the image is then empty). For images of the modeled payload,
+  /// whose every rank may share one process: their buffers are only indices.
+  void release_index() {
+    std::vector<RunCount>().swap(runs_);
+    npixels_ = 0;
+  }
+
   /// Deep copy of a view (index, and pixels unless index_only).
   void assign(const EncodedView<F>& v, PayloadWork work = PayloadWork::pixels) {
     const bool px = work == PayloadWork::pixels;

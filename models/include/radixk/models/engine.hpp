@@ -255,7 +255,7 @@ class ModelWorld {
   EngineOptions opt_;
   NetSim sim_;
   std::deque<ModelTransport> ranks_;  // stable addresses
-  std::vector<Req> reqs_;
+  ChunkedVector<Req> reqs_;  // the requests pool (chunks: no copy as it grows)
   std::uint32_t free_ = ModelTransport::kNone;
   std::size_t live_reqs_ = 0;
   FlatMap<ChanKey, Chan, ChanHash> chans_;  // unmatched requests per channel

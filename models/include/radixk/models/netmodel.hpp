@@ -33,6 +33,7 @@
 #include <utility>
 #include <vector>
 
+#include "radixk/models/chunked_vector.hpp"
 #include "radixk/models/flat_map.hpp"
 #include "radixk/platforms/machine.hpp"
 
@@ -213,7 +214,7 @@ private:
   NetModelOptions opt_;
   double eps_ = 0;
   double now_ = 0;
-  std::vector<Flow> flows_;
+  ChunkedVector<Flow> flows_;  // every posted flow, by id (chunks: no copy as it grows)
   // The active flows, one slot each, dense and in activation order but for the swap of a
   // flow that ends with the last one (the order a solve numbers route classes in): a solve
   // streams through these arrays instead of visiting flows scattered in flows_.
