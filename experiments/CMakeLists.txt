@@ -20,6 +20,13 @@ add_test(NAME experiments.study_errors
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tests/test_study_errors.py)
 set_tests_properties(experiments.study_errors PROPERTIES LABELS "experiments" TIMEOUT 120)
 
+# A sweep of part of a study's grid leaves the whole grid's report (unless it
+# ran points outside it); --report-only with the part's options draws the part.
+# A fake radixk-sim stands in. ~5 s.
+add_test(NAME experiments.subset_report
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tests/test_subset_report.py)
+set_tests_properties(experiments.subset_report PROPERTIES LABELS "experiments" TIMEOUT 120)
+
 # validate_model.py (issue 13, item 3): a fake radixk-sim with known times per
 # engine checks the report's numbers (errors, percentiles, best k per cell,
 # SMPI's gap, balancing decisions, PASS/FAIL), --smpi-records and the errors

@@ -288,7 +288,7 @@ def report(out, args, pts, rows, machines, procs, sizes, zooms, seeds):
     study.write_report(out, L, "bswap.py", args.argv)
 
 
-def main(argv=None):
+def main(argv=None, points_only=False):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="small grid (see above)")
     ap.add_argument("--workload", default="volume", choices=("volume", "synthetic"),
@@ -311,7 +311,8 @@ def main(argv=None):
                          "simulation (by default its record is copied, marked reused_from)")
     study.common_args(ap)
     args = ap.parse_args(argv)
-    args.argv = study.portable_argv(sys.argv[1:] if argv is None else argv)
+    args.raw_argv = sys.argv[1:] if argv is None else list(argv)
+    args.argv = study.portable_argv(args.raw_argv)
 
     vol = args.workload == "volume"
     if vol and args.seeds:
@@ -350,9 +351,14 @@ def main(argv=None):
         seeds = list(range(1, (args.seeds or (2 if args.quick else 5)) + 1))
         pts = build_points(machines, procs, sizes, zooms, seeds, args.payload, args.lb)
     pts = study.with_engine(pts, args)  # the keys radixk-sim's records carry (model: + engine)
+    if points_only:  # the whole grid's points, for study.redraw_whole_grid
+        return pts
     recs = study.run(pts, out, runs, args, weight=weight,
                      row=lambda p: "%s p=%d" % (p["machine"], p["procs"]),
                      reuse=volume.sibling_results(HERE, args.engine) if vol else ())
+    whole = study.redraw_whole_grid(ap, args, main, pts)
+    if whole is not None:
+        return whole
     rows = rows_of(recs)
     if not rows:
         sys.stderr.write("no complete pairs yet in %s\n" % out)

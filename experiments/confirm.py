@@ -40,6 +40,8 @@ from radixk_exp.study import parse_list  # noqa: E402
 import ktune  # noqa: E402
 
 RESULTS = os.path.join(HERE, "results")
+# What chooses the cells to run (the report's plan is every cell at the default p either way).
+GRID_OPTIONS = ("--machines", "--procs", "--sizes", "--max-cells", "--every-cell", "--smpi-cfg")
 REPO = os.path.dirname(HERE)
 
 
@@ -278,7 +280,12 @@ def report(out, args, rows, model_seed, smpi_seed, model_cells, smpi_cells, ptab
     study.write_report(out, L, "confirm.py", args.argv)
 
 
-def main(argv=None):
+def cell_of(point):
+    """A confirmation point's cell (machine, p, image size)."""
+    return point["machine"], point["procs"], point["megapixels"]
+
+
+def main(argv=None, points_only=False):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--machines", help="comma list (default: intrepid,jaguar, the machines with rows at these p)")
     ap.add_argument("--procs", default="4096,32768", help="comma list of p (default 4096,32768)")
@@ -304,6 +311,7 @@ def main(argv=None):
     study.common_args(ap)
     args = ap.parse_args(argv)
     args.argv = sys.argv[1:] if argv is None else list(argv)
+    args.raw_argv = list(args.argv)
     if args.engine != "smpi":
         ap.error("--engine model: confirm.py confirms the model with SMPI; its SMPI side cannot be the model")
     if not 0 < args.within < 10:
@@ -328,6 +336,8 @@ def main(argv=None):
         todo = todo[:args.max_cells]
     if args.smpi_cfg is not None and (":" not in args.smpi_cfg or args.smpi_cfg.startswith(":")):
         ap.error("--smpi-cfg %r: give a SimGrid option as KEY:VALUE, e.g. maxmin/precision:1e-3" % args.smpi_cfg)
+    if points_only:  # every cell's points, for study.redraw_whole_grid (which compares cells)
+        return [pt for r in rows if r["ks"] for pt in points_of(r, seeds, args.payload, None)]
     pts = [pt for r in todo for pt in points_of(r, seeds, args.payload, args.smpi_cfg)]
     if args.list:
         for r in rows:
@@ -343,6 +353,9 @@ def main(argv=None):
         study.run(pts, out, runs, args, weight=ktune.weight,
                   row=lambda p: "%s p=%d %s MP" % (p["machine"], p["procs"], p["megapixels"]),
                   reuse=(smpi_results,) if os.path.exists(smpi_results) else ())
+    whole = study.redraw_whole_grid(ap, args, main, pts, GRID_OPTIONS, key=cell_of)
+    if whole is not None:
+        return whole
     _, smpi_seed = load_cells(out, "smpi")
     smpi_cells, study_seed = load_cells(args.smpi_study, "smpi")
     for key, t in study_seed.items():

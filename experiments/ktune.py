@@ -278,7 +278,7 @@ def report(out, args, pts, machines, procs_by_machine, sizes, seeds, kvals, cell
     study.write_report(out, L, "ktune.py", args.argv)
 
 
-def main(argv=None):
+def main(argv=None, points_only=False):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="small p rows only (see above)")
     ap.add_argument("--machines", help="comma list (default: all four)")
@@ -289,7 +289,8 @@ def main(argv=None):
     ap.add_argument("--seeds", type=int, help="random placements per cell (default 5; quick 2)")
     study.common_args(ap)
     args = ap.parse_args(argv)
-    args.argv = study.portable_argv(sys.argv[1:] if argv is None else argv)
+    args.raw_argv = sys.argv[1:] if argv is None else list(argv)
+    args.argv = study.portable_argv(args.raw_argv)
 
     name = "ktune-quick" if args.quick else "ktune"
     name = study.engine_name(name, args)
@@ -310,8 +311,13 @@ def main(argv=None):
 
     pts = build_points(machines, procs_by_machine, sizes, kvals, seeds, args.payload)
     pts = study.with_engine(pts, args)  # the keys radixk-sim's records carry (model: + engine)
+    if points_only:  # the whole grid's points, for study.redraw_whole_grid
+        return pts
     results = os.path.join(out, "results.jsonl")
     recs = study.run(pts, out, runs, args, weight=weight, row=lambda p: "%s p=%d" % (p["machine"], p["procs"]))
+    whole = study.redraw_whole_grid(ap, args, main, pts)
+    if whole is not None:
+        return whole
     if not recs:
         sys.stderr.write("no results yet in %s\n" % results)
         return 1

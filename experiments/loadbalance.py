@@ -382,7 +382,7 @@ def interlace_md(rows, machines, args):
     return L
 
 
-def main(argv=None):
+def main(argv=None, points_only=False):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="small grid (see above)")
     ap.add_argument("--machines", help="comma list (default: all four; quick: lens, eureka, intrepid)")
@@ -395,7 +395,8 @@ def main(argv=None):
                     help="rows per block of the interlacing arm (default 1; 0: no interlacing arm)")
     study.common_args(ap)
     args = ap.parse_args(argv)
-    args.argv = study.portable_argv(sys.argv[1:] if argv is None else argv)
+    args.raw_argv = sys.argv[1:] if argv is None else list(argv)
+    args.argv = study.portable_argv(args.raw_argv)
 
     name = "loadbalance-quick" if args.quick else "loadbalance"
     name = study.engine_name(name, args)
@@ -421,8 +422,13 @@ def main(argv=None):
                  % args.interlace_block)
     pts = build_points(machines, procs, sizes, zooms, seeds, args.payload, args.interlace_block)
     pts = study.with_engine(pts, args)  # the keys radixk-sim's records carry (model: + engine)
+    if points_only:  # the whole grid's points, for study.redraw_whole_grid
+        return pts
     recs = study.run(pts, out, runs, args, weight=weight,
                      row=lambda p: "%s p=%d" % (p["machine"], p["procs"]))
+    whole = study.redraw_whole_grid(ap, args, main, pts)
+    if whole is not None:
+        return whole
     rows = rows_of(pair_up(recs))
     if not rows:
         sys.stderr.write("no complete off/on pairs yet in %s\n" % out)

@@ -495,7 +495,7 @@ def report(out, args, pts, plan, rows, machines, procs, sizes, seeds, kvals, dre
     study.write_report(out, L, "placement.py", args.argv)
 
 
-def main(argv=None):
+def main(argv=None, points_only=False):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="p in {8,16,32}, 8 MP, 1 seed (see above)")
     ap.add_argument("--machines", help="comma list (default: all four)")
@@ -510,7 +510,8 @@ def main(argv=None):
                          "drew a record, so never name one of another model")
     study.common_args(ap)
     args = ap.parse_args(argv)
-    args.argv = study.portable_argv(sys.argv[1:] if argv is None else argv)
+    args.raw_argv = sys.argv[1:] if argv is None else list(argv)
+    args.argv = study.portable_argv(args.raw_argv)
 
     name = "placement-quick" if args.quick else "placement"
     name = study.engine_name(name, args)
@@ -542,6 +543,8 @@ def main(argv=None):
         study.fail(str(e))
     pts = build_points(plan, sizes, kvals, seeds, args.payload)
     pts = study.with_engine(pts, args)  # the keys radixk-sim's records carry (model: + engine)
+    if points_only:  # the whole grid's points, for study.redraw_whole_grid
+        return pts
     for src in args.reuse_from or ():
         if not os.path.isfile(src):
             study.fail("--reuse-from %s: no such file (give a study-1 results.jsonl)" % src)
@@ -552,6 +555,9 @@ def main(argv=None):
                          % (n, ", ".join(study.portable_argv(args.reuse_from))))
     recs = study.run(pts, out, runs, args, weight=ktune.weight,
                      row=lambda p: "%s p=%d %s" % (p["machine"], p["procs"], p["placement"]))
+    whole = study.redraw_whole_grid(ap, args, main, pts)
+    if whole is not None:
+        return whole
     if not recs:
         sys.stderr.write("no results yet in %s\n" % os.path.join(out, "results.jsonl"))
         return 1

@@ -203,7 +203,7 @@ def report(out, args, pts, rows, machines, procs, sizes, zooms):
     study.write_report(out, L, "strongscale.py", args.argv)
 
 
-def main(argv=None):
+def main(argv=None, points_only=False):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="p <= 64 on all four machines (see above)")
     ap.add_argument("--machines", help="comma list (default: all four)")
@@ -218,7 +218,8 @@ def main(argv=None):
                          "simulation (by default its record is copied, marked reused_from)")
     study.common_args(ap)
     args = ap.parse_args(argv)
-    args.argv = study.portable_argv(sys.argv[1:] if argv is None else argv)
+    args.raw_argv = sys.argv[1:] if argv is None else list(argv)
+    args.argv = study.portable_argv(args.raw_argv)
 
     name = "strongscale-quick" if args.quick else "strongscale"
     name = study.engine_name(name, args)
@@ -236,8 +237,13 @@ def main(argv=None):
 
     pts = build_points(machines, procs, sizes, zooms, args.volume, args.payload)
     pts = study.with_engine(pts, args)  # the keys radixk-sim's records carry (model: + engine)
+    if points_only:  # the whole grid's points, for study.redraw_whole_grid
+        return pts
     recs = study.run(pts, out, runs, args, weight=weight,
                      row=lambda p: "%s p=%d" % (p["machine"], p["procs"]), reuse=volume.sibling_results(HERE, args.engine))
+    whole = study.redraw_whole_grid(ap, args, main, pts)
+    if whole is not None:
+        return whole
     rows = rows_of(recs)
     if not rows:
         sys.stderr.write("no results yet in %s\n" % out)

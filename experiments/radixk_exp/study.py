@@ -142,6 +142,86 @@ def run(points, out, runs, args, weight=None, row=None, reuse=()):
     return sweep.records_for(points, results)
 
 
+# The options that choose a part of a study's grid (which rows, cells, placements), as opposed
+# to those that choose the study (its variant, engine, payload, folders).
+GRID_OPTIONS = ("--machines", "--procs", "--max-procs", "--sizes", "--k", "--seeds", "--zooms")
+
+
+def _resolve(ap, token):
+    """The parser's action for an option token (`--procs`, `--procs=8`, or an abbreviation
+    argparse accepts), or None."""
+    name = token.split("=", 1)[0]
+    acts = ap._option_string_actions  # argparse's own table of option strings
+    if name in acts:
+        return acts[name]
+    if getattr(ap, "allow_abbrev", True):
+        hits = {acts[s] for s in acts if s.startswith(name) and s.startswith("--")}
+        if len(hits) == 1:
+            return hits.pop()
+    return None
+
+
+def grid_options_given(ap, argv, options=GRID_OPTIONS):
+    """The grid-choosing options among argv, as written (e.g. ['--procs'])."""
+    dests = {ap._option_string_actions[o].dest for o in options if o in ap._option_string_actions}
+    given = []
+    for tok in argv:
+        if tok == "--":
+            break
+        if tok.startswith("--"):
+            act = _resolve(ap, tok)
+            if act is not None and act.dest in dests and act.option_strings[0] not in given:
+                given.append(act.option_strings[0])
+    return given
+
+
+def whole_grid_argv(ap, argv, options=GRID_OPTIONS):
+    """argv without its grid-choosing options (and their values), plus --report-only."""
+    dests = {ap._option_string_actions[o].dest for o in options if o in ap._option_string_actions}
+    out, i = [], 0
+    while i < len(argv):
+        tok = argv[i]
+        if tok == "--":
+            out += argv[i:]
+            break
+        act = _resolve(ap, tok) if tok.startswith("--") else None
+        if act is not None and act.dest in dests:
+            i += 1 if ("=" in tok or act.nargs == 0) else 2
+            continue
+        out.append(tok)
+        i += 1
+    return out + ([] if "--report-only" in out else ["--report-only"])
+
+
+def redraw_whole_grid(ap, args, main, points, options=GRID_OPTIONS, key=None):
+    """After a sweep of part of a study's grid (a grid-choosing option, no --report-only), the
+    folder's report is drawn over the whole grid, from every record results.jsonl has: a sweep
+    of one row then adds that row to the report instead of leaving a report of that row alone
+    in place of the study's. `--report-only` with the same options draws the part alone.
+    Only when the whole grid holds every point that ran (`key`: how points are compared,
+    default sweep.point_key): a sweep of points outside it (another machine, a p beyond the
+    paper's rows) keeps the report of what it ran, as a whole-grid report would leave them out.
+    main(argv, points_only=True) must return the points of argv's grid without running them.
+    Returns main's exit code for the whole grid, or None when the caller reports what it ran."""
+    if args.report_only:
+        return None
+    given = grid_options_given(ap, args.raw_argv, options)
+    if not given:
+        return None
+    key = key or sweep.point_key
+    whole_argv = whole_grid_argv(ap, args.raw_argv, options)
+    whole = {key(p) for p in main(whole_argv, points_only=True)}
+    outside = [p for p in points if key(p) not in whole]
+    if outside:
+        sys.stderr.write("%d of the points run are outside the study's whole grid: the report covers what this "
+                         "command ran (--report-only without %s draws the whole grid)\n"
+                         % (len(outside), ", ".join(given)))
+        return None
+    sys.stderr.write("the sweep ran part of the grid (%s): the report covers the whole grid; the same options "
+                     "with --report-only draw that part alone\n" % ", ".join(given))
+    return main(whole_argv)
+
+
 def invocations_md(out):
     inv = []
     ip = os.path.join(out, "invocations.jsonl")

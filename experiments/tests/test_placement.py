@@ -151,8 +151,16 @@ def main():
         # lens: block (default) at 8 and 16, cyclic at 16 (same map at 8); jaguar: scattered
         # at 8 (block and cyclic: same map), scattered and block at 16 (cyclic refused). 3 k x 2 seeds each.
         check(len(sims) == 6 * 6, "simulations: only the placements that run (%d)" % len(sims))
+        # A sweep of part of the grid leaves the whole grid's report (every machine, the paper's
+        # rows); --report-only with the same options draws the part alone.
+        with open(os.path.join(out, "report.md")) as f:
+            whole = f.read()
+        check("intrepid" in whole and "eureka" in whole and "--machines" not in whole.split("## Reproduce")[-1],
+              "after a sweep of part of the grid the report covers the whole grid")
+        rc = placement.main(argv + ["--report-only"])
         with open(os.path.join(out, "report.md")) as f:
             rep = f.read()
+        check(rc == 0 and "eureka" not in rep, "--report-only with the sweep's options draws its part alone")
         with open(os.path.join(out, "cells.csv")) as f:
             cells = {(r["machine"], r["procs"], r["placement"]): r for r in csv.DictReader(f)}
         c = cells[("lens", "16", "cyclic")]
@@ -197,6 +205,7 @@ def main():
         check(rc == 0 and not [c for c in new if "dry-run" not in c],
               "--reuse-from: the default's points are copied, not simulated (%d simulations)"
               % len([c for c in new if "dry-run" not in c]))
+        placement.main(argv2 + ["--report-only"])  # the part's own cells
         with open(os.path.join(out2, "cells.csv")) as f:
             got = {r["placement"]: r for r in csv.DictReader(f)}
         check(got["block"]["target_k"] == "2" and got["block"]["time_s"] == "0.002",
