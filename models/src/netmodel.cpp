@@ -152,7 +152,18 @@ NetSim::NetSim(NetTopology& topology, NetModelOptions options) : topo_(topology)
 
 NetSim::~NetSim() {
   for (std::size_t i = 0; i < flows_.size(); ++i)
-    if (flows_[i].state != State::Done) topo_.let_go(flows_[i].route);
+    if (flow_state_[i] != State::Done) topo_.let_go(flows_[i].route);  // its chunk is held
+}
+
+void NetSim::mark_done(std::uint32_t f) {
+  flow_state_[f] = State::Done;
+  const std::size_t c = f / ChunkedVector<Flow>::kChunk;
+  if (++chunk_done_[c] == ChunkedVector<Flow>::kChunk) chunks_to_free_.push_back(static_cast<std::uint32_t>(c));
+}
+
+void NetSim::release_done_chunks() {
+  for (const std::uint32_t c : chunks_to_free_) flows_.release_chunk(c);
+  chunks_to_free_.clear();
 }
 
 void NetSim::push_end(const Event& e) {
@@ -204,6 +215,8 @@ std::size_t NetSim::post(int src, int dst, double bytes, double start) {
     if (link_flows_.size() < links.size()) link_flows_.resize(links.size());
   }
   flows_.push_back(f);
+  flow_state_.push_back(State::Waiting);
+  if (chunk_done_.size() * ChunkedVector<Flow>::kChunk < flows_.size()) chunk_done_.push_back(0);
   push_start({activate, id, 0});
   ++stats_.flows;
   return id;
@@ -246,7 +259,7 @@ void NetSim::schedule_end(std::uint32_t a) {
 
 void NetSim::activate(std::uint32_t f) {
   Flow& fl = flows_[f];
-  fl.state = State::Active;
+  flow_state_[f] = State::Active;
   fl.active_index = static_cast<std::uint32_t>(active_.size());
   active_.push_back(f);
   act_rc_.push_back(fl.rc);
@@ -631,12 +644,12 @@ void NetSim::solve_components() {
 
 bool NetSim::step(std::vector<Completion>& done) {
   done.clear();
+  release_done_chunks();  // the flows that ended in the last step are no longer read
   std::vector<std::uint32_t> started;
   for (;;) {
     while (!ends_.empty()) {  // drop superseded completion events
       const Event& e = ends_.front();
-      const Flow& fl = flows_[e.flow];
-      if (fl.state == State::Active && act_ver_[fl.active_index] == e.version) break;
+      if (flow_state_[e.flow] == State::Active && act_ver_[flows_[e.flow].active_index] == e.version) break;
       pop_end();
     }
     const double ts = starts_.empty() ? kInf : starts_.front().time;
@@ -657,7 +670,7 @@ bool NetSim::step(std::vector<Completion>& done) {
       Flow& fl = flows_[f];
       const RouteClass& rc = fl.rc;
       if (rc.link_count == 0) {  // nothing in the solver on its route: done once the latency is paid
-        fl.state = State::Done;
+        mark_done(f);
         topo_.let_go(fl.route);
         done.push_back({f, now_});
         continue;
@@ -691,9 +704,9 @@ bool NetSim::step(std::vector<Completion>& done) {
     const auto& links = topo_.links();
     while (!ends_.empty() && ends_.front().time <= horizon) {
       const Event e = pop_end();
+      if (flow_state_[e.flow] != State::Active || act_ver_[flows_[e.flow].active_index] != e.version) continue;
       Flow& fl = flows_[e.flow];
-      if (fl.state != State::Active || act_ver_[fl.active_index] != e.version) continue;
-      fl.state = State::Done;
+      mark_done(e.flow);
       const RouteClass& rc = fl.rc;
       const double rate = act_rate_[fl.active_index];
       for (std::uint32_t i = 0; i < rc.link_count; ++i) {

@@ -9,6 +9,7 @@
 
 #include <cstdint>
 #include <random>
+#include <stdexcept>
 #include <unordered_map>
 #include <utility>
 #include <vector>
@@ -108,4 +109,22 @@ TEST(ChunkedVector, GrowsAcrossChunksKeepingIndicesAndAddresses) {
   EXPECT_EQ(v.size(), 0u);
   v.push_back({1, 2});
   EXPECT_EQ(v[0].first, 1u);
+}
+
+TEST(ChunkedVector, ReleasesAFullChunkKeepingTheOthers) {
+  rm::ChunkedVector<std::uint64_t, 3> v;  // chunks of 8
+  for (std::uint64_t i = 0; i < 20; ++i) v.push_back(i * 10);
+  EXPECT_THROW(v.release_chunk(2), std::out_of_range);  // elements 16..19 of 8 slots: not full
+  EXPECT_THROW(v.release_chunk(3), std::out_of_range);  // no such chunk
+  v.release_chunk(0);
+  EXPECT_FALSE(v.holds_chunk(0));
+  EXPECT_TRUE(v.holds_chunk(1));
+  EXPECT_TRUE(v.holds_chunk(2));
+  EXPECT_EQ(v.size(), 20u);
+  for (std::uint64_t i = 8; i < 20; ++i) ASSERT_EQ(v[i], i * 10) << i;
+  for (std::uint64_t i = 20; i < 40; ++i) v.push_back(i * 10);  // it grows on after a release
+  for (std::uint64_t i = 8; i < 40; ++i) ASSERT_EQ(v[i], i * 10) << i;
+  v.release_chunk(2);
+  EXPECT_FALSE(v.holds_chunk(2));
+  EXPECT_EQ(v[30], 300u);
 }

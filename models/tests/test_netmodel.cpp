@@ -491,3 +491,29 @@ TEST(NetModel, TopologiesWithSimGridsOwnRoutesAreRefused) {
     EXPECT_NE(std::string(e.what()).find("--engine smpi"), std::string::npos) << e.what();
   }
 }
+
+// A NetSim frees the records of flows that are done, a chunk of 16,384 at a time (their state
+// stays): many messages one after another, so that chunks fill with done flows and are freed
+// while later flows run and stale completion events still name the freed ones (the wave mode
+// leaves superseded events in the heap). Each message alone on its route: every one costs what
+// the first does. Under AddressSanitizer this also checks that nothing reads a freed record.
+TEST(NetModel, DoneFlowsAreFreedByTheChunkAndChangeNothing) {
+  const rp::Machine m = rp::load_machine("intrepid");
+  const rp::Allocation a = rp::allocate(m, 512);
+  rm::NetTopology topo(m, a);
+  const double bytes = 4096;
+  const double one = route_latency(m, a, 0, 3) + (bytes + kEnvelope) / 425e6;
+  std::vector<rm::NetMessage> msgs;
+  const int n = 3 * 16384 + 100;
+  for (int i = 0; i < n; ++i) {
+    const double at = i * 2 * one;  // the previous one is done
+    msgs.push_back({(i % 2) ? 3 : 0, (i % 2) ? 0 : 3, bytes, at, at});
+  }
+  for (const double fraction : {0.0, 0.05}) {
+    rm::NetModelOptions o = exact();
+    o.resolve_fraction = fraction;
+    const auto t = rm::arrival_times(topo, msgs, o);
+    ASSERT_EQ(t.size(), msgs.size());
+    for (int i = 0; i < n; ++i) ASSERT_NEAR(t[static_cast<std::size_t>(i)] - msgs[static_cast<std::size_t>(i)].post, one, 1e-12) << i;
+  }
+}

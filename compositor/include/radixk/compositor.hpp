@@ -39,6 +39,7 @@
 #include <chrono>
 #include <cmath>
 #include <concepts>
+#include <cstdlib>
 #include <cstring>
 #include <deque>
 #include <functional>
@@ -185,6 +186,9 @@ class BasicCompositor {
   /// In the modeled payload, rank 0's compositor owns what every rank's
   /// uses: destroy it only after a collective that follows the last compose.
   ~BasicCompositor() {
+    // Pieces of a frame that did not finish were not all released by their receivers.
+    for (DirEntry& e : dir_owned_)
+      if (e.released_by_receiver) std::free(const_cast<unsigned char*>(e.data));
     if (owned_shared_buf_ && shared_ && shared_->deallocate)
       shared_->deallocate(owned_shared_buf_, kSharedBytes, shared_->ctx);
   }
@@ -268,6 +272,7 @@ class BasicCompositor {
   struct DirEntry {
     const unsigned char* data = nullptr;
     std::size_t length = 0;
+    bool released_by_receiver = false;  // data is malloc'ed by the sender and freed by the receiver
   };
   struct Inbox {
     int peer = 0;
@@ -317,9 +322,10 @@ class BasicCompositor {
   /// piece's receive is then posted in in.req), true with `out` set otherwise.
   bool complete_recv(Inbox& in, const Status& st, const WireExpect& ex, int tag_body,
                      const ComposeConfig& cfg, EncodedView<F>& out, RoundStats& rs);
+  /// released: (modeled payload) the receiver calls release_piece once it has composited it.
   void send_piece(const EncodedView<F>& pv, int peer, std::uint32_t round, int tag_piece, int tag_body,
                   std::size_t their_capacity, std::size_t my_slot, unsigned char* buf, const ComposeConfig& cfg,
-                  std::vector<Request>& reqs, RoundStats& rs, bool redistribution);
+                  std::vector<Request>& reqs, RoundStats& rs, bool redistribution, bool released = false);
   static constexpr std::size_t kSharedBytes = 4096;
   static constexpr std::size_t kMaxCount = static_cast<std::size_t>(std::numeric_limits<int>::max());
 
@@ -359,7 +365,19 @@ class BasicCompositor {
   std::vector<RestorePart> il_sends_, il_recvs_, il_peer_parts_;
   std::vector<int> il_peers_;
   std::vector<std::unique_ptr<EncodedImage<F>>> il_compact_;
+  // The modeled payload's headers and indices of sends whose receivers do not release them
+  // (interlacing's restore): kept to the end of the frame. Those of the rounds and the fold are
+  // allocated a piece each and freed by the receiver once composited (release_piece), so that
+  // all ranks do not hold every round's indices to the end of the frame (intrepid 32,768 at
+  // 64 MP: 538 MB; docs/netmodel.md).
   SideArena side_;
+  /// A received piece (a round's or the fold's) is composited and no view into it is left.
+  void release_piece(const Inbox& in) {
+    DirEntry& e = dir_[static_cast<std::size_t>(in.peer) * slots_per_rank_ + in.dir_slot];
+    if (!e.released_by_receiver) return;
+    std::free(const_cast<unsigned char*>(e.data));
+    e = DirEntry{};
+  }
   // Every rank's boxes (4 int64 each), when balancing: gather_boxes' result, shared by every
   // rank when the transport shares gathers (then the partitions are memoized in it, below).
   std::shared_ptr<const Gathered> gathered_;
@@ -582,7 +600,11 @@ void BasicCompositor<F, T>::begin_transport(const Schedule& s, const ComposeConf
   // current one is large enough.
   const std::size_t need = static_cast<std::size_t>(p) * n;
   if (need > dir_capacity_ || dir_p_ != p) {
-    if (rank == 0) dir_owned_.assign(need, DirEntry{});
+    if (rank == 0) {
+      for (DirEntry& e : dir_owned_)  // (pieces of a frame that did not finish)
+        if (e.released_by_receiver) std::free(const_cast<unsigned char*>(e.data));
+      dir_owned_.assign(need, DirEntry{});
+    }
     dir_ = nullptr;  // set from the address after validation
     dir_capacity_ = need;
     dir_p_ = p;
@@ -636,7 +658,7 @@ template <class F, class T>
 void BasicCompositor<F, T>::send_piece(const EncodedView<F>& pv, int peer, std::uint32_t round, int tag_piece,
                                int tag_body, std::size_t their_capacity, std::size_t my_slot, unsigned char* buf,
                                const ComposeConfig& cfg, std::vector<Request>& reqs, RoundStats& rs,
-                               bool redistribution) {
+                               bool redistribution, bool released) {
   const std::size_t n = serialized_size(pv);
   charge(cfg.costs.serialize_seconds(static_cast<double>(n)), cfg);
   std::uint64_t& bytes = redistribution ? rs.redistributed_bytes : rs.bytes_sent;
@@ -648,9 +670,13 @@ void BasicCompositor<F, T>::send_piece(const EncodedView<F>& pv, int peer, std::
   reqs.push_back(T::null_request());
   if (modeled_) {
     const std::size_t hi = serialized_header_index_size(pv);
-    unsigned char* d = side_.allocate(hi);
+    unsigned char* d = released ? static_cast<unsigned char*>(std::malloc(std::max<std::size_t>(hi, 1)))
+                                : side_.allocate(hi);
+    if (!d) throw std::bad_alloc();
     serialize_header_index(pv, round, d, hi);
-    dir_[static_cast<std::size_t>(rank_) * slots_per_rank_ + my_slot] = DirEntry{d, hi};
+    DirEntry& e = dir_[static_cast<std::size_t>(rank_) * slots_per_rank_ + my_slot];
+    if (e.released_by_receiver) std::free(const_cast<unsigned char*>(e.data));  // (a frame that failed)
+    e = DirEntry{d, hi, released};
     t_->isend(shared_buf_, n, peer, tag_piece, &reqs.back(), Bytes::modeled);
     return;
   }
@@ -683,7 +709,7 @@ Task<void> BasicCompositor<F, T>::fold(const Schedule& s, const VisibilityOrder&
   if (fp.sends(v)) {
     const std::size_t n = serialized_size(mine);
     unsigned char* buf = modeled_ ? nullptr : send_.reserve(n + 64);
-    send_piece(mine, order.rank_at(v - 1), kFoldRound, t_piece, t_body, cap, 0, buf, cfg, reqs, rs, false);
+    send_piece(mine, order.rank_at(v - 1), kFoldRound, t_piece, t_body, cap, 0, buf, cfg, reqs, rs, false, true);
     co_await t_->wait_all(static_cast<int>(reqs.size()), reqs.data(), 0);
     stats_.fold_bytes = rs.bytes_sent;
     // No final piece: an empty image over an empty extent.
@@ -715,6 +741,7 @@ Task<void> BasicCompositor<F, T>::fold(const Schedule& s, const VisibilityOrder&
     const CompositeStats cs = composite(mine, back, out, cfg.payload);
     charge_composite(cs, cfg);
     hold(out);
+    if (modeled_) release_piece(in);  // `back` is not read again
   }
 }
 
@@ -957,7 +984,7 @@ Task<void> BasicCompositor<F, T>::exchange(const std::vector<int>& members, int 
     if (!sending_to(j)) continue;
     send_piece(pieces_[uj].view(), members[uj], wire_round, t_piece, t_body,
                cfg.receive.template capacity<F>(out_ranges[uj].size()), base + uj, modeled_ ? nullptr : sbuf + soff[uj],
-               cfg, sreqs, rs, redistribution);
+               cfg, sreqs, rs, redistribution, true);
   }
   const double t_sent = now();
   rs.send_s += t_sent - t0;
@@ -1066,6 +1093,9 @@ Task<void> BasicCompositor<F, T>::exchange(const std::vector<int>& members, int 
     rs.redistribute_s += c1 - c0;
     mark(Phase::redistribute, round, c0, c1);
   }
+  if (modeled_)  // every received piece is composited into `result`: no view into them is left
+    for (int j = 0; j < k; ++j)
+      if (expected_from(j) && inbox_[static_cast<std::size_t>(j)].state == 3) release_piece(inbox_[static_cast<std::size_t>(j)]);
   const double w0 = now();
   if (!sreqs.empty()) co_await t_->wait_all(static_cast<int>(sreqs.size()), sreqs.data(), cfg.wait_sleep_us);
   const double w1 = now();

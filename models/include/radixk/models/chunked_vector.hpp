@@ -9,6 +9,7 @@
 
 #include <cstddef>
 #include <memory>
+#include <stdexcept>
 #include <utility>
 #include <vector>
 
@@ -35,6 +36,18 @@ class ChunkedVector {
     ++size_;
     return slot;
   }
+
+  /// Frees chunk c (elements [c * kChunk, (c + 1) * kChunk)) while the rest stays: for records
+  /// that are no longer read once done (the network model's finished flows). Its elements must
+  /// not be accessed again; the indices of the others do not change, and the array keeps growing
+  /// after it. A chunk not yet filled cannot be released (its free slots are still to be used).
+  void release_chunk(std::size_t c) {
+    if (c >= chunks_.size() || (c + 1) * kChunk > size_)
+      throw std::out_of_range("ChunkedVector: release of a chunk that is not full");
+    chunks_[c].reset();
+  }
+  /// Whether chunk c is held (it exists and was not released).
+  bool holds_chunk(std::size_t c) const { return c < chunks_.size() && chunks_[c] != nullptr; }
 
   /// Empties it and frees every chunk.
   void clear() {

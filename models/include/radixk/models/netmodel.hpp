@@ -181,12 +181,13 @@ private:
     bool bound_matters = false;
   };
   /// A posted flow. While it is active, its state lives in the active set's slot active_index.
+  /// Its State is kept apart (flow_state_), so that a chunk of flows that are all done can be
+  /// freed (release_done_chunks) while stale completion events still name them.
   struct Flow {
     RouteClass rc;  ///< its route's (computed when posted: a NetSim may see few of many routes)
     double bytes = 0;  ///< payload + envelope
     std::uint32_t route = 0;  ///< NetTopology route id
     std::uint32_t active_index = 0;
-    State state = State::Waiting;
   };
   struct Event {
     double time;
@@ -214,7 +215,15 @@ private:
   NetModelOptions opt_;
   double eps_ = 0;
   double now_ = 0;
-  ChunkedVector<Flow> flows_;  // every posted flow, by id (chunks: no copy as it grows)
+  // Every posted flow, by id (chunks: no copy as it grows). A chunk whose flows are all done is
+  // freed at the next step (nothing reads a done flow's record: 40 B a message, 120 MB of
+  // intrepid 32,768 64 MP's 3 million); flow_state_ (1 B a flow) stays for every flow.
+  ChunkedVector<Flow> flows_;
+  std::vector<State> flow_state_;
+  std::vector<std::uint32_t> chunk_done_;      // per chunk of flows_: how many of its flows are done
+  std::vector<std::uint32_t> chunks_to_free_;  // chunks that filled with done flows this step
+  void mark_done(std::uint32_t flow);
+  void release_done_chunks();
   // The active flows, one slot each, dense and in activation order but for the swap of a
   // flow that ends with the last one (the order a solve numbers route classes in): a solve
   // streams through these arrays instead of visiting flows scattered in flows_.
