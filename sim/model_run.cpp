@@ -83,24 +83,25 @@ std::unique_ptr<models::NetTopology> make_topology(const ModelRun& run) {
   }
 }
 
-// Memory of a model run (peak RSS, /usr/bin/time -v, this project's 2-core host, 2026-12-15;
-// radixk-sim --engine model --machine intrepid --megapixels 64 --quiet, one run at a time):
-//   p = 256 k auto ([128, 2], 32,768 messages): 57.6 MB; p = 512 ([128, 4], 66,560): 105.7 MB;
-//   p = 1024 ([128, 8], 137,216): 191.2 MB; p = 1024 --k 8 ([8, 8, 8, 2], 22,528): 94.8 MB;
-//   p = 2048 --k 8 ([8, 8, 8, 4], 49,152): 183.8 MB.
-// A least-squares reading of these: 9 MB + 65 KiB per rank + 0.84 KiB per message (the two
-// p = 1024 runs differ only in messages: 96.4 MB for 114,688 more). The per-rank part holds its
-// input (about 10 KiB of index at p = 2048: 645 rows), so the engine's own is about 55 KiB per rank
-// (coroutine frame, compositor, transport, RankStats) and the network model's about 0.84 KiB per
-// message (a flow, its route's links, two requests). Inputs alone (the same runs before the
-// engine was merged: inputs made, nothing simulated): 3.6 KiB per rank for a 256-row box at
-// p = 4096 .. 32768. The estimate rounds each figure up: 16 MiB for the program, 64 KiB per
-// rank, 1 KiB per message, 256 B + 16 B per row of input (two 4-byte runs per row, twice for the
-// vector's growth): 73, 128, 239, 122 and 225 MB for the five runs above (measured 58 .. 191).
-// p = 4096 at 64 MP k auto did not finish in 300 s, so nothing above p = 2048 was measured.
+// Memory of a model run (peak RSS, /usr/bin/time -v, this project's 2-core host, 2026-12-22,
+// after receivers free the pieces they composited and the network model its done flows;
+// radixk-sim --engine model --machine intrepid --megapixels 64 --lb off --quiet; KB):
+//   p = 256 k auto ([128, 2], 32,768 messages): 58,940; p = 512 ([128, 4], 66,560): 101,608;
+//   p = 1024 ([128, 8], 137,216): 182,128; p = 1024 --k 8 ([8, 8, 8, 2], 22,528): 56,208;
+//   p = 2048 --k 8 (49,152): 94,396; p = 4096 --k 8 (114,688): 162,476; p = 4096 k auto
+//   ([32, 32, 4], 266,240): 266,320; p = 32768 k auto ([32, 32, 32], 3,047,424): 1,832,960.
+// A least-squares reading with a term per message in flight (the largest k - 1, p times):
+// 17 MiB + 32 KiB per rank (its input included) + 1.18 KiB per message in flight, and nothing
+// per message sent (-0.1 B): what a message keeps once done is a byte of state. The estimate
+// rounds up: 16 MiB for the program, 40 KiB per rank, 1.25 KiB per message in flight, 16 B per
+// message, plus the input (256 B + 16 B per row of its index): 0.07 .. 2.66 GiB for the runs
+// above, 1.25 to 1.6 times what they took (jaguar 32,768 64 MP: 1.69 GiB for 0.86; jaguar 8,192
+// 32 MP --lb on: 1.63 for 0.75). The estimate before these cuts (64 KiB per rank, 1 KiB per
+// message) was 2.8 times the 32K run's peak, and refused runs that fit. `--dry-run` prints it.
 constexpr std::uint64_t kProgramBytes = 16u << 20;
-constexpr std::uint64_t kEngineBytesPerRank = 64 * 1024;
-constexpr std::uint64_t kBytesPerMessage = 1024;
+constexpr std::uint64_t kEngineBytesPerRank = 40 * 1024;
+constexpr std::uint64_t kBytesPerMessageInFlight = 1280;
+constexpr std::uint64_t kBytesPerMessage = 16;
 constexpr std::uint64_t kInputBytesPerRank = 256, kInputBytesPerRow = 16;
 // Balancing gathers every rank's boxes (4 int64 each, the allgatherv's result); the model engine
 // gives every rank one copy (ModelTransport::allgatherv_shared) and the compositor memoizes the
@@ -126,18 +127,21 @@ std::int64_t rows_per_rank(const FrameOptions& opt, const ImageSize& size, int p
   return opt.boxes_per_rank * std::min<std::int64_t>(size.height, static_cast<std::int64_t>(std::ceil(h)) + 1);
 }
 
-void check_memory(const ModelRun& run, const ParsedRun& pr, int p) {
-  if (!run.limit_check) return;
+std::uint64_t check_memory(const ModelRun& run, const ParsedRun& pr, int p) {
   const Schedule s = make_schedule(pr.setup.cfg, p, pr.setup.size);
   const bool may_balance = pr.setup.cfg.may_balance(p);
-  std::int64_t messages = 1;  // the fold's
-  for (int r = 0; r < s.rounds(); ++r)
-    messages += (s.k(r) - 1) * (may_balance && r + 1 < s.rounds() ? 2 : 1);  // + the redistribution's
+  std::int64_t messages = 1, in_flight = 1;  // the fold's
+  for (int r = 0; r < s.rounds(); ++r) {
+    const std::int64_t m = (s.k(r) - 1) * (may_balance && r + 1 < s.rounds() ? 2 : 1);  // + the redistribution's
+    messages += m;
+    in_flight = std::max(in_flight, m);
+  }
   const std::int64_t gathered = may_balance ? static_cast<std::int64_t>(p) * std::max(1, pr.opt.boxes_per_rank) : 0;
-  const std::uint64_t need = model_memory_estimate(p, rows_per_rank(pr.opt, pr.setup.size, p), messages, gathered);
+  const std::uint64_t need =
+      model_memory_estimate(p, rows_per_rank(pr.opt, pr.setup.size, p), messages, in_flight, gathered);
   const double need_gib = static_cast<double>(need) / (1024.0 * 1024.0 * 1024.0);
   const double avail = mem_available_gib();
-  if (avail > 0 && need_gib > avail) {
+  if (run.limit_check && avail > 0 && need_gib > avail) {
     char why[160] = "";
     if (gathered > 0)
       std::snprintf(why, sizeof why, ", and %.0f MiB for balancing's gathered boxes",
@@ -149,6 +153,7 @@ void check_memory(const ModelRun& run, const ParsedRun& pr, int p) {
                   p, need_gib, static_cast<double>(need) / 1024.0 / p, why, avail, gathered > 0 ? ", or --lb off" : "");
     throw Error(msg);
   }
+  return need;
 }
 
 /// Every rank's input in this process, made as radixk-run's modeled payload makes its own.
@@ -246,20 +251,22 @@ int run_frames(const ParsedRun& pr, models::NetTopology& topo, int p, const std:
 }  // namespace
 
 std::uint64_t model_memory_estimate(std::int64_t p, std::int64_t index_rows, std::int64_t messages_per_rank,
-                                    std::int64_t gathered_boxes) {
+                                    std::int64_t concurrent_per_rank, std::int64_t gathered_boxes) {
   const std::uint64_t input =
       kInputBytesPerRank + kInputBytesPerRow * static_cast<std::uint64_t>(std::max<std::int64_t>(index_rows, 0) + 1);
   const std::uint64_t per_rank =
-      kEngineBytesPerRank + input + kBytesPerMessage * static_cast<std::uint64_t>(std::max<std::int64_t>(messages_per_rank, 0));
+      kEngineBytesPerRank + input +
+      kBytesPerMessageInFlight * static_cast<std::uint64_t>(std::max<std::int64_t>(concurrent_per_rank, 0)) +
+      kBytesPerMessage * static_cast<std::uint64_t>(std::max<std::int64_t>(messages_per_rank, 0));
   return kProgramBytes + static_cast<std::uint64_t>(std::max<std::int64_t>(p, 0)) * per_rank +
          kBytesPerGatheredBox * static_cast<std::uint64_t>(std::max<std::int64_t>(gathered_boxes, 0));
 }
 
-void validate_model_run(const ModelRun& run, const std::vector<std::string>& args) {
+std::uint64_t validate_model_run(const ModelRun& run, const std::vector<std::string>& args) {
   const int p = run.allocation->procs;
   const ParsedRun pr = parse_run(args, p);
   (void)make_topology(run);
-  check_memory(run, pr, p);
+  return check_memory(run, pr, p);
 }
 
 int run_model(const ModelRun& run, const std::vector<std::string>& args) {

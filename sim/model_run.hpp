@@ -36,19 +36,21 @@ struct ModelRun {
 /// checks, plus what the model cannot honour: those are refused naming --engine smpi), checks
 /// that the machine's routes can be modelled and the memory estimate, and runs nothing. Throws
 /// Error with the message. Called before the run (radixk-sim's "options valid" step).
-void validate_model_run(const ModelRun& run, const std::vector<std::string>& args);
+std::uint64_t validate_model_run(const ModelRun& run, const std::vector<std::string>& args);
 
 /// The same checks, then every frame. Returns radixk-run's exit code: 0, or 3 when an invariant
 /// failed; throws Error for bad input.
 int run_model(const ModelRun& run, const std::vector<std::string>& args);
 
 /// Estimated peak memory of a model run (bytes) for p ranks: every rank's input index, the
-/// engine's per-rank state and the network model's per-message state (model_run.cpp says how the
-/// figures were measured). `index_rows` is a rank's rows of nonempty pixels (its index costs
-/// about two runs per row); `messages_per_rank` what a rank sends in a frame (the sum of k - 1
-/// over the rounds, plus the fold's and balancing's redistribution); `gathered_boxes` the boxes
-/// balancing gathers (p x boxes per rank when it may balance, else 0), held once for all ranks.
+/// engine's per-rank state, what a round's messages in flight hold (requests, flows, pieces, the
+/// solver's share) and what is kept of every message (model_run.cpp says how the figures were
+/// measured). `index_rows` is a rank's rows of nonempty pixels (its index costs about two runs
+/// per row); `messages_per_rank` what a rank sends in a frame (the sum of k - 1 over the rounds,
+/// plus the fold's and balancing's redistribution); `concurrent_per_rank` the most it has in
+/// flight at once (the largest k - 1, twice when balancing may redistribute); `gathered_boxes`
+/// the boxes balancing gathers (p x boxes per rank when it may balance, else 0), held once.
 std::uint64_t model_memory_estimate(std::int64_t p, std::int64_t index_rows, std::int64_t messages_per_rank,
-                                    std::int64_t gathered_boxes = 0);
+                                    std::int64_t concurrent_per_rank, std::int64_t gathered_boxes = 0);
 
 }  // namespace radixk::sim

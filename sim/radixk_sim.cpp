@@ -352,11 +352,12 @@ int main(int argc, char** argv) {
     }
     const radixk::sim::ModelRun model_run{&m, &files.allocation, !no_limit_check, run_dir + "/engine-stats.json",
                                           resolve_fraction};
+    std::uint64_t model_memory = 0;
     if (model) {
       // radixk-run's options as the model engine reads them, its refusals and its memory
       // estimate, before any work.
       try {
-        radixk::sim::validate_model_run(model_run, args);
+        model_memory = radixk::sim::validate_model_run(model_run, args);
       } catch (const radixk::Error& e) {
         std::fprintf(stderr, "radixk-sim: --engine model refused its options (nothing was simulated):\n  %s\n",
                      e.what());
@@ -398,6 +399,10 @@ int main(int argc, char** argv) {
                   costs_doc["memory"]["memory_bandwidth"].get<double>() / 1e9,
                   costs_doc["memory"]["ranks_on_node"].get<int>(),
                   radixk::platforms::placement_name(files.allocation.placement, files.allocation.mapping_order).c_str());
+    if (model)
+      std::printf("  memory estimate (model engine): %.2f GiB, %.1f KiB per rank (an upper bound: sim/model_run.cpp)\n",
+                  static_cast<double>(model_memory) / 1073741824.0,
+                  static_cast<double>(model_memory) / 1024.0 / files.allocation.procs);
     std::fflush(stdout);
     if (dry_run) {
       if (model) std::printf("  dry run: options valid, nothing simulated\n");

@@ -584,7 +584,7 @@ if(TARGET radixk-sim)
   add_test(NAME sim_model_dry_run COMMAND $<TARGET_FILE:radixk-sim> ${model_base} --workload volume --dry-run
                                           --run-dir ${CMAKE_CURRENT_BINARY_DIR}/model-dry-run)
   set_tests_properties(sim_model_dry_run PROPERTIES LABELS "sim;model" TIMEOUT 60
-                       PASS_REGULAR_EXPRESSION "engine model.*dry run: options valid, nothing simulated")
+                       PASS_REGULAR_EXPRESSION "engine model.*memory estimate \\(model engine\\): [0-9.]+ GiB.*dry run: options valid, nothing simulated")
   # The model's results against SMPI's on small runs (same fields, identical index-determined
   # counts, total_s within a loose factor).
   add_test(NAME sim_model_vs_smpi
