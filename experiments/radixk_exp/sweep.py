@@ -489,6 +489,11 @@ class Sweep:
                 with self._lock:
                     self._procs.pop(key, None)
         wall = time.time() - t0
+        if status == "ok" and rc is not None and -rc in (signal.SIGTERM, signal.SIGINT, signal.SIGHUP):
+            # Stopped from outside. What stops a sweep (scancel, Ctrl-C, a shutdown) signals the
+            # runner too, but the simulator may die first: give the runner's own signal a moment
+            # to arrive, so an interrupted point is not recorded as a failed one.
+            self._stop.wait(5.0)
         if self._stop.is_set():
             return None  # interrupted: record nothing, the rerun redoes it
         records = []

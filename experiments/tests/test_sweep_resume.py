@@ -9,7 +9,8 @@ nothing, a line cut short by a crash being ignored, retrying failures on
 request, the report's coverage section (rows done, failed, not started),
 copying records of the same points from another results file (reuse),
 and Ctrl-C (SIGINT) or SIGTERM keeping what finished and killing the running
-simulations, and merging the Slurm tasks' part files while they are
+simulations (also when the simulator dies of the stop signal first: not
+recorded as failed), and merging the Slurm tasks' part files while they are
 written (every record once, none torn). Runs in a few seconds."""
 
 import json
@@ -44,6 +45,13 @@ if "sleep" in opt:
 if "killself" in opt:  # as the kernel's out-of-memory killer would
     import signal
     os.kill(os.getpid(), signal.SIGKILL)
+if "termself" in opt or "termboth" in opt:  # stopped from outside (termboth: the runner too, later, as scancel does)
+    import signal
+    if "termboth" in opt and os.fork() == 0:
+        time.sleep(0.5)
+        os.kill(int(os.environ["FAKE_RUNNER_PID"]), signal.SIGTERM)
+        os._exit(0)
+    os.kill(os.getpid(), signal.SIGTERM)
 if "fail" in opt:
     print("error: asked to fail (p=%s) in %s by %s" % (opt.get("procs"), opt.get("run-dir"), sys.argv[0]),
           file=sys.stderr)
@@ -271,6 +279,28 @@ def main():
           "a SIGKILLed simulation's reason names the signal and the likely OOM killer: %r" % rk.get("reason"))
     check(sweep.exit_reason(3) == "exit status 3" and "SIGTERM" in sweep.exit_reason(-15)
           and "out-of-memory" not in sweep.exit_reason(-15), "other exits keep their status; SIGTERM is named alone")
+
+    # A simulator stopped by SIGTERM from outside just before its runner is (scancel signals every
+    # process of the task; the simulator may die first): the point is not recorded as failed.
+    results4 = os.path.join(tmp, "term.jsonl")
+    both = {"machine": "fake", "procs": 10, "termboth": True}
+    child_src = (
+        "import os, sys, json; sys.path.insert(0, %r)\n"
+        "os.environ['FAKE_RUNNER_PID'] = str(os.getpid())\n"
+        "from radixk_exp import sweep\n"
+        "try:\n"
+        "    sweep.Sweep([json.loads(%r)], %r, %r, jobs=1, sim=%r, progress=False).run()\n"
+        "except KeyboardInterrupt:\n"
+        "    sys.exit(1)\n" % (os.path.dirname(HERE), json.dumps(both), results4, runs, fake))
+    child = subprocess.run([sys.executable, "-c", child_src], capture_output=True, timeout=60)
+    check(child.returncode != 0 and sweep.point_key(both) not in sweep.read_results(results4),
+          "a simulator SIGTERMed just before its runner: the point is not recorded (the rerun runs it)")
+    # ... and stopped alone (someone killed the simulator only): recorded as failed, signal named
+    alone = {"machine": "fake", "procs": 11, "termself": True}
+    sweep.Sweep([alone], results4, runs, jobs=1, sim=fake, progress=False).run()
+    ra = sweep.read_results(results4).get(sweep.point_key(alone), {})
+    check(ra.get("status") == "failed" and "killed by SIGTERM" in ra.get("reason", ""),
+          "a simulator SIGTERMed alone is recorded as failed, the signal named: %r" % ra.get("reason"))
 
     merge_parts_checks(tmp)
 
