@@ -143,7 +143,7 @@ def main():
         check(tmp not in bad.get("log_tail", "") and "run folder RUN_DIR" in bad.get("log_tail", ""),
               "a failing run's log is recorded without the machine's folders (%r)" % bad.get("log_tail"))
         md = open(out + ".md").read()
-        check("< 10 s, < 2 GiB: **PASS**" in md, "the markdown table gives the 32K target's verdict")
+        check("< 10 s: **PASS**, < 2 GiB: **PASS**" in md, "the markdown table gives the 32K targets' verdicts, time and memory apart")
         check("exit 3: error: the model needs 99 GiB" in md, "the table shows the failure")
         check("| intrepid | 1024 | 4096 |" in md and "Growth" in md, "the growth with p is tabled")
         check(os.path.exists(out + ".png"), "the figure is drawn")

@@ -343,8 +343,9 @@ def write_md(jsonl, md):
             tgt = ""
             if r["procs"] in TARGETS:
                 ts, tg = TARGETS[r["procs"]]
-                tgt = "< %g s, < %g GiB: %s" % (ts, tg, verdict(r["rc"] == 0 and r["wall_s"] < ts
-                                                               and r["peak_rss_mib"] < tg * 1024))
+                ok = r["rc"] == 0
+                tgt = "< %g s: %s, < %g GiB: %s" % (ts, verdict(ok and r["wall_s"] < ts), tg,
+                                                    verdict(ok and r["peak_rss_mib"] < tg * 1024))
             note = ""
             if r["rc"] != 0:
                 why = (r.get("reason") or r.get("log_tail") or "").strip().splitlines()
