@@ -161,9 +161,14 @@ def _resolve(ap, token):
     return None
 
 
+def _dests(ap, options):
+    """The parser's destinations of the options it has among `options`."""
+    return {ap._option_string_actions[o].dest for o in options if o in ap._option_string_actions}
+
+
 def grid_options_given(ap, argv, options=GRID_OPTIONS):
     """The grid-choosing options among argv, as written (e.g. ['--procs'])."""
-    dests = {ap._option_string_actions[o].dest for o in options if o in ap._option_string_actions}
+    dests = _dests(ap, options)
     given = []
     for tok in argv:
         if tok == "--":
@@ -177,7 +182,7 @@ def grid_options_given(ap, argv, options=GRID_OPTIONS):
 
 def whole_grid_argv(ap, argv, options=GRID_OPTIONS):
     """argv without its grid-choosing options (and their values), plus --report-only."""
-    dests = {ap._option_string_actions[o].dest for o in options if o in ap._option_string_actions}
+    dests = _dests(ap, options)
     out, i = [], 0
     while i < len(argv):
         tok = argv[i]
