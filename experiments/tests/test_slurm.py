@@ -152,12 +152,13 @@ def part_a(cluster, sim, tmp, fake):
     # still runs) and submits nothing more
     _, r1 = ktune("slurm", slurm + ["--seeds", "2"])
     _, r2 = ktune("slurm", slurm + ["--seeds", "2", "--slurm-wait"])
-    check(r1.returncode == 0 and "3 to run" in r1.stderr and "slurm: submitted job" in r1.stderr
+    # (with the fake simulator ktune's report cannot be drawn, so its exit code is not checked)
+    check((r1.returncode == 0 or not real) and "3 to run" in r1.stderr and "slurm: submitted job" in r1.stderr
           and "not waiting" in r1.stderr,
-          "A: without --slurm-wait ktune submits the 3 new points and returns (exit 0)")
-    check(r2.returncode == 0 and "submitted job" not in r2.stderr
+          "A: without --slurm-wait ktune submits the 3 new points and returns" + (" (exit 0)" if real else ""))
+    check((r2.returncode == 0 or not real) and "submitted job" not in r2.stderr
           and len(sweep.read_results(os.path.join(so, "results.jsonl"))) == 6,
-          "A: rerun with --slurm-wait: 6 records, nothing submitted twice")
+          "A: rerun with --slurm-wait: 6 records, nothing submitted twice" + (" (exit 0)" if real else ""))
 
 
 def driver(cluster, pts, results, runs, fake, wait, stream_to):
