@@ -237,6 +237,8 @@ def run_series(args, sim, jsonl, md):
             if rec["rc"] == 0 and not args.keep_runs:
                 shutil.rmtree(run_dir, ignore_errors=True)
             write_md(jsonl, md)
+    if os.path.exists(jsonl):
+        write_md(jsonl, md)  # also when every point was recorded already: the page is redrawn, as said
 
 
 # -- Table 1 --------------------------------------------------------------------------
