@@ -151,6 +151,11 @@ def main():
         rc, text = run(base + ["--procs", "1024,4096,32768"], env)
         check(rc == 0 and len(lines(calls)) == 7, "a rerun only reruns the failed point (%d calls)" % len(lines(calls)))
 
+        os.remove(out + ".md")
+        rc, text = run(base + ["--procs", "1024"], env)
+        check(rc == 0 and len(lines(calls)) == 7 and "already in" in text and os.path.exists(out + ".md"),
+              "a rerun with every point recorded runs nothing and redraws the page it says it wrote")
+
         rc, text = run(base + ["--procs", "1024"], dict(env, FAKE_NO_ENGINE="1"))
         check(rc == 2 and "no --engine option" in text and len(lines(calls)) == 7,
               "a simulator without --engine is refused before anything runs")
