@@ -269,9 +269,9 @@ class BasicCompositor {
                       bool redistribution);
 
   // Transport (see the comment above begin_transport).
-  struct DirEntry {
+  struct DirEntry {  // 16 bytes: p x (1 + 2 x the sum of the k) of them in one table
     const unsigned char* data = nullptr;
-    std::size_t length = 0;
+    std::uint32_t length = 0;  // a header and index; send_piece refuses a message over INT_MAX bytes
     bool released_by_receiver = false;  // data is malloc'ed by the sender and freed by the receiver
   };
   struct Inbox {
@@ -327,6 +327,7 @@ class BasicCompositor {
                   std::size_t their_capacity, std::size_t my_slot, unsigned char* buf, const ComposeConfig& cfg,
                   std::vector<Request>& reqs, RoundStats& rs, bool redistribution, bool released = false);
   static constexpr std::size_t kSharedBytes = 4096;
+  static constexpr std::size_t kNoSlots = std::numeric_limits<std::size_t>::max();  // slot_base_: none
   static constexpr std::size_t kMaxCount = static_cast<std::size_t>(std::numeric_limits<int>::max());
 
   const PixelAllocator* alloc_;
@@ -583,11 +584,15 @@ void BasicCompositor<F, T>::begin_transport(const Schedule& s, const ComposeConf
   if (!shared_ || !shared_->allocate)
     throw Error("modeled payload needs a shared message allocator (the simulator's SMPI build provides it)");
   // Directory layout per rank: [fold][round 0: k_0 slots][redistribution 0: k_0 slots][round 1]...
-  slot_base_.assign(2 * static_cast<std::size_t>(s.rounds()) + 1, 0);
+  // The redistributions' slots only where balancing may happen (the same on every rank: cfg
+  // and p are); without them a table of p x (1 + the sum of the k) entries.
+  const bool redistributions = cfg.may_balance(p);
+  slot_base_.assign(2 * static_cast<std::size_t>(s.rounds()) + 1, kNoSlots);
   std::size_t n = 1;
   for (int r = 0; r < s.rounds(); ++r) {
     slot_base_[2 * static_cast<std::size_t>(r)] = n;
     n += static_cast<std::size_t>(s.k(r));
+    if (!redistributions) continue;
     slot_base_[2 * static_cast<std::size_t>(r) + 1] = n;
     n += static_cast<std::size_t>(s.k(r));
   }
@@ -676,7 +681,7 @@ void BasicCompositor<F, T>::send_piece(const EncodedView<F>& pv, int peer, std::
     serialize_header_index(pv, round, d, hi);
     DirEntry& e = dir_[static_cast<std::size_t>(rank_) * slots_per_rank_ + my_slot];
     if (e.released_by_receiver) std::free(const_cast<unsigned char*>(e.data));  // (a frame that failed)
-    e = DirEntry{d, hi, released};
+    e = DirEntry{d, static_cast<std::uint32_t>(hi), released};
     t_->isend(shared_buf_, n, peer, tag_piece, &reqs.back(), Bytes::modeled);
     return;
   }
@@ -723,8 +728,8 @@ Task<void> BasicCompositor<F, T>::fold(const Schedule& s, const VisibilityOrder&
     in.peer = order.rank_at(v + 1);
     in.dir_slot = 0;
     in.buf = modeled_ ? nullptr : recv_.reserve(cap);
-    if (overflow_.empty()) overflow_.emplace_back();
-    in.overflow = &overflow_[0];
+    if (!modeled_ && overflow_.empty()) overflow_.emplace_back();  // (modeled pieces never overflow)
+    in.overflow = modeled_ ? nullptr : &overflow_[0];
     WireExpect ex;
     ex.check_size = ex.check_extent = ex.check_round = true;
     ex.size = mine.size;
@@ -775,7 +780,7 @@ Task<void> BasicCompositor<F, T>::restore(const Schedule& s, const VisibilityOrd
   }
   const std::size_t nf = from.size();
   inbox_.resize(std::max<std::size_t>(nf, 1));
-  while (overflow_.size() < nf) overflow_.emplace_back();
+  while (!modeled_ && overflow_.size() < nf) overflow_.emplace_back();
   std::vector<std::size_t> cap(nf), off(nf);
   std::size_t total = 0;
   for (std::size_t i = 0; i < nf; ++i) {
@@ -796,7 +801,7 @@ Task<void> BasicCompositor<F, T>::restore(const Schedule& s, const VisibilityOrd
       in.dir_slot = restore_slot_base_ + static_cast<std::size_t>(at - il_peers_.begin());
     }
     in.buf = modeled_ ? nullptr : rbuf + off[i];
-    in.overflow = &overflow_[i];
+    in.overflow = modeled_ ? nullptr : &overflow_[i];
     post_recv(in, cap[i], t_piece);
     reqs_[i] = in.req;
   }
@@ -927,6 +932,7 @@ Task<void> BasicCompositor<F, T>::exchange(const std::vector<int>& members, int 
   // Directory slots (modeled transport): what I send to member j is slot
   // base + j of mine; what member j sends me is slot base + me of its.
   const std::size_t base = slot_base_.empty() ? 0 : slot_base_[2 * static_cast<std::size_t>(round) + (redistribution ? 1 : 0)];
+  if (base == kNoSlots) throw Error("exchange: a redistribution where the configuration does not balance (no directory slots)");
   const std::uint32_t wire_round = static_cast<std::uint32_t>(round);
   // Pieces of the current image to send (zero-copy views).
   pieces_.resize(uk);
@@ -948,7 +954,7 @@ Task<void> BasicCompositor<F, T>::exchange(const std::vector<int>& members, int 
     total += modeled_ ? 0 : (cap[uj] + 15) / 16 * 16;
   }
   unsigned char* rbuf = modeled_ ? nullptr : recv_.reserve(std::max<std::size_t>(total, 16));
-  while (overflow_.size() < uk) overflow_.emplace_back();
+  while (!modeled_ && overflow_.size() < uk) overflow_.emplace_back();
   reqs_.assign(uk, T::null_request());
   int expected = 0;
   for (int j = 0; j < k; ++j) {
@@ -959,7 +965,7 @@ Task<void> BasicCompositor<F, T>::exchange(const std::vector<int>& members, int 
     in.peer = members[uj];
     in.dir_slot = base + static_cast<std::size_t>(me);
     in.buf = modeled_ ? nullptr : rbuf + off[uj];
-    in.overflow = &overflow_[uj];
+    in.overflow = modeled_ ? nullptr : &overflow_[uj];
     post_recv(in, cap[uj], t_piece);
     reqs_[uj] = in.req;
     ++expected;
@@ -989,6 +995,19 @@ Task<void> BasicCompositor<F, T>::exchange(const std::vector<int>& members, int 
   const double t_sent = now();
   rs.send_s += t_sent - t0;
   mark(Phase::send, round, t0, t_sent);
+  if (modeled_) {
+    // The modeled payload's sends are copies (send_piece): only my own piece's index is read
+    // again. Every rank of one process (the model engine, SMPI) waits with its round's pieces
+    // in memory at the same time, so they go now, not at the end of the round.
+    for (std::size_t j = 0; j < uk; ++j)
+      if (j != static_cast<std::size_t>(me)) pieces_[j].release_index();
+    // The image the pieces were cut from: they own their runs, so its index is not read again
+    // (the caller's input, cur_ptr_ == nullptr, is the caller's to keep).
+    if (cur_ptr_ && current_.runs == cur_ptr_->runs().data()) {
+      cur_ptr_->release_index();
+      current_ = cur_ptr_->view();
+    }
+  }
 
   // --- receive, and combine as pieces arrive
   std::vector<EncodedView<F>> leaf(uk);
@@ -1001,8 +1020,7 @@ Task<void> BasicCompositor<F, T>::exchange(const std::vector<int>& members, int 
   // as soon as both children are.
   struct Node {
     int left, right, parent;  // children: >= 0 node index, < 0: -(leaf + 1)
-    bool done;
-    EncodedView<F> view;
+    bool done;                // its image: `result` for the root, tree_[id] below it
   };
   std::vector<Node> nodes;
   std::vector<int> leaf_parent(uk, -1);
@@ -1010,7 +1028,7 @@ Task<void> BasicCompositor<F, T>::exchange(const std::vector<int>& members, int 
     std::function<int(int, int, int)> build = [&](int lo, int hi, int parent) -> int {
       if (hi - lo == 1) return -(lo + 1);
       const int id = static_cast<int>(nodes.size());
-      nodes.push_back({0, 0, parent, false, {}});
+      nodes.push_back({0, 0, parent, false});
       const int mid = lo + (hi - lo + 1) / 2;
       const int l = build(lo, mid, id);
       const int r = build(mid, hi, id);
@@ -1020,6 +1038,7 @@ Task<void> BasicCompositor<F, T>::exchange(const std::vector<int>& members, int 
       if (r < 0) leaf_parent[static_cast<std::size_t>(-r - 1)] = id;
       return id;
     };
+    nodes.reserve(uk - 1);
     build(0, k, -1);
     while (tree_.size() < nodes.size()) tree_.push_back(std::make_unique<EncodedImage<F>>(alloc_));
   }
@@ -1028,8 +1047,9 @@ Task<void> BasicCompositor<F, T>::exchange(const std::vector<int>& members, int 
       out = leaf[static_cast<std::size_t>(-c - 1)];
       return ready[static_cast<std::size_t>(-c - 1)] != 0;
     }
-    out = nodes[static_cast<std::size_t>(c)].view;
-    return nodes[static_cast<std::size_t>(c)].done;
+    if (!nodes[static_cast<std::size_t>(c)].done) return false;
+    out = tree_[static_cast<std::size_t>(c)]->view();  // (a child is never the root)
+    return true;
   };
   // Composites every node that leaf j completes, up the tree.
   auto settle = [&](int j) {
@@ -1046,8 +1066,18 @@ Task<void> BasicCompositor<F, T>::exchange(const std::vector<int>& members, int 
       mark(Phase::composite, round, c0, c1);
       rs.blended += cs.blended;
       rs.copied += cs.copied;
-      n.view = dst.view();
       n.done = true;
+      if (modeled_) {  // the children are not read again: their indices go now (see above)
+        for (const int c : {n.left, n.right}) {
+          if (c >= 0) {
+            tree_[static_cast<std::size_t>(c)]->release_index();
+          } else if (const auto uj = static_cast<std::size_t>(-c - 1); uj == static_cast<std::size_t>(me)) {
+            pieces_[uj].release_index();
+          } else if (inbox_[uj].state == 3) {
+            release_piece(inbox_[uj]);
+          }
+        }
+      }
       id = n.parent;
     }
   };

@@ -184,6 +184,11 @@ class SubImage {
   EncodedView<F> view() const { return {size_, extent_, runs_.data(), runs_.size(), pixels_, npixels_}; }
   operator EncodedView<F>() const { return view(); }
   const std::vector<RunCount>& runs() const { return runs_; }
+  /// Frees the index (the view is then empty), as EncodedImage::release_index.
+  void release_index() {
+    std::vector<RunCount>().swap(runs_);
+    npixels_ = 0;
+  }
 
  private:
   template <class G>
