@@ -214,7 +214,12 @@ int run_frames(const ParsedRun& pr, models::NetTopology& topo, int p, const std:
     const bool warm = frame < opt.warmup;
     const int rep = warm ? frame : frame - opt.warmup;
     models::FrameReport report;
-    const auto stats = models::simulate_frame<F>(topo, in.images, in.boxes, in.order, pr.setup.cfg, eo, &report);
+    // The last frame consumes the inputs (each rank's index is freed once cut: 2 KiB a rank at
+    // jaguar 32,768, 64 MP); earlier ones composite the same inputs again.
+    const bool last = frame + 1 == opt.warmup + opt.repeat;
+    const auto stats = last ? models::simulate_frame<F>(topo, std::move(in.images), in.boxes, in.order, pr.setup.cfg,
+                                                        eo, &report)
+                            : models::simulate_frame<F>(topo, in.images, in.boxes, in.order, pr.setup.cfg, eo, &report);
     const Aggregate a = aggregate_ranks(stats, 0.0);
     std::vector<std::pair<unsigned long long, unsigned long long>> pieces;
     pieces.reserve(stats.size());

@@ -191,6 +191,52 @@ TEST(EngineFrame, SharedGathersBalanceAsACopyARankDoes) {
     }
   }
 }
+// The consuming overload hands each rank's input to its compositor, which frees the input's
+// index once round 0 has cut it (and every round's pieces as soon as they are read): the same
+// frame as the copying one, to the last bit, with the inputs left empty. Under AddressSanitizer
+// a read of a freed index fails here.
+TEST(EngineFrame, ConsumingTheInputsChangesNothingAndEmptiesThem) {
+  const ImageSize size{160, 123};
+  const std::vector<KTable> tables = builtin_ktables();
+  for (int p : {1, 5, 12, 17, 32, 48}) {
+    for (const char* k : {"2", "4", "auto"}) {
+      for (const int variant : {0, 1, 2}) {  // lb off, lb on, interlaced rows
+        SCOPED_TRACE("p = " + std::to_string(p) + ", k = " + k + ", variant " + std::to_string(variant));
+        Machine m("lens", p);
+        const Frame f = synthetic_frame(p, size, 5, 2);
+        ComposeConfig cfg = config(k, variant == 1 ? BalancePolicy::on : BalancePolicy::off);
+        cfg.table = &find_table(tables, "lens");
+        if (variant == 2) cfg.interlace = Interlace::rows(3);
+        const auto a = rm::simulate_frame<RGBA32F>(m.topo, f.images, f.boxes, f.order, cfg);
+        std::vector<EncodedImage<RGBA32F>> given;
+        for (const auto& img : f.images) {
+          given.emplace_back();
+          given.back().assign(img.view(), PayloadWork::index_only);
+        }
+        const auto b = rm::simulate_frame<RGBA32F>(m.topo, std::move(given), f.boxes, f.order, cfg);
+        expect_tiles(b, size);
+        ASSERT_EQ(a.size(), b.size());
+        for (std::size_t r = 0; r < a.size(); ++r) {
+          EXPECT_EQ(a[r].final_piece, b[r].final_piece) << "rank " << r;
+          EXPECT_EQ(a[r].total_s, b[r].total_s) << "rank " << r;
+          EXPECT_EQ(a[r].bytes_sent(), b[r].bytes_sent()) << "rank " << r;
+          EXPECT_EQ(a[r].balanced, b[r].balanced) << "rank " << r;
+          ASSERT_EQ(a[r].rounds.size(), b[r].rounds.size());
+          for (std::size_t i = 0; i < a[r].rounds.size(); ++i) {
+            EXPECT_EQ(a[r].rounds[i].blended, b[r].rounds[i].blended) << "rank " << r << " round " << i;
+            EXPECT_EQ(a[r].rounds[i].copied, b[r].rounds[i].copied) << "rank " << r << " round " << i;
+            EXPECT_EQ(a[r].rounds[i].bytes_received, b[r].rounds[i].bytes_received) << "rank " << r << " round " << i;
+          }
+        }
+        for (std::size_t r = 0; r < given.size(); ++r) {
+          EXPECT_TRUE(given[r].runs().empty()) << "rank " << r << "'s input was not handed over";
+        }
+        EXPECT_GT(f.images.front().runs().size(), 0u);  // (the copies were of something)
+      }
+    }
+  }
+}
+
 TEST(EngineFrame, ComputeChargesAdvanceTheClockAndRunsRepeat) {
   const int p = 16;
   const ImageSize size{256, 192};

@@ -41,7 +41,6 @@
 #include <concepts>
 #include <cstdlib>
 #include <cstring>
-#include <deque>
 #include <functional>
 #include <limits>
 #include <memory>
@@ -215,6 +214,16 @@ class BasicCompositor {
     co_await compose_task(t, input_.view(), boxes, order, cfg);
   }
 
+  /// Takes this rank's encoded input (kept here like the raster overload's). With the modeled
+  /// payload its index is freed once round 0 has cut it into pieces (they own their runs): a
+  /// caller that hands over every rank's input in one process (the model engine) holds no copy
+  /// of any through the frame.
+  Task<void> compose_task(T& t, EncodedImage<F>&& image, const std::vector<Box>& boxes, const VisibilityOrder& order,
+                          const ComposeConfig& cfg) {
+    input_ = std::move(image);
+    co_await compose_task(t, input_.view(), boxes, order, cfg);
+  }
+
   const RankStats& stats() const { return stats_; }
   double encode_s() const { return encode_s_; }
   const EncodedImage<F>& piece() const { return *cur_ptr_; }
@@ -345,7 +354,14 @@ class BasicCompositor {
   std::vector<SubImage<F>> pieces_;
   std::vector<std::unique_ptr<EncodedImage<F>>> tree_;  // internal nodes of the order-keeping tree
   detail::ByteArena send_, recv_;
-  std::deque<std::vector<std::uint64_t>> overflow_;  // stable addresses
+  // Announced bodies' buffers (real payload only), one a peer: stable addresses, and nothing
+  // allocated for a compositor that never needs one (a std::deque allocates on construction,
+  // which every rank of one process pays).
+  std::vector<std::unique_ptr<std::vector<std::uint64_t>>> overflow_;
+  std::vector<std::uint64_t>* overflow_at(std::size_t i) {
+    while (overflow_.size() <= i) overflow_.push_back(std::make_unique<std::vector<std::uint64_t>>());
+    return overflow_[i].get();
+  }
   std::vector<Request> reqs_;
   std::vector<Inbox> inbox_;
   bool modeled_ = false;
@@ -728,8 +744,7 @@ Task<void> BasicCompositor<F, T>::fold(const Schedule& s, const VisibilityOrder&
     in.peer = order.rank_at(v + 1);
     in.dir_slot = 0;
     in.buf = modeled_ ? nullptr : recv_.reserve(cap);
-    if (!modeled_ && overflow_.empty()) overflow_.emplace_back();  // (modeled pieces never overflow)
-    in.overflow = modeled_ ? nullptr : &overflow_[0];
+    in.overflow = modeled_ ? nullptr : overflow_at(0);  // (modeled pieces never overflow)
     WireExpect ex;
     ex.check_size = ex.check_extent = ex.check_round = true;
     ex.size = mine.size;
@@ -780,7 +795,6 @@ Task<void> BasicCompositor<F, T>::restore(const Schedule& s, const VisibilityOrd
   }
   const std::size_t nf = from.size();
   inbox_.resize(std::max<std::size_t>(nf, 1));
-  while (!modeled_ && overflow_.size() < nf) overflow_.emplace_back();
   std::vector<std::size_t> cap(nf), off(nf);
   std::size_t total = 0;
   for (std::size_t i = 0; i < nf; ++i) {
@@ -801,7 +815,7 @@ Task<void> BasicCompositor<F, T>::restore(const Schedule& s, const VisibilityOrd
       in.dir_slot = restore_slot_base_ + static_cast<std::size_t>(at - il_peers_.begin());
     }
     in.buf = modeled_ ? nullptr : rbuf + off[i];
-    in.overflow = modeled_ ? nullptr : &overflow_[i];
+    in.overflow = modeled_ ? nullptr : overflow_at(i);
     post_recv(in, cap[i], t_piece);
     reqs_[i] = in.req;
   }
@@ -954,7 +968,6 @@ Task<void> BasicCompositor<F, T>::exchange(const std::vector<int>& members, int 
     total += modeled_ ? 0 : (cap[uj] + 15) / 16 * 16;
   }
   unsigned char* rbuf = modeled_ ? nullptr : recv_.reserve(std::max<std::size_t>(total, 16));
-  while (!modeled_ && overflow_.size() < uk) overflow_.emplace_back();
   reqs_.assign(uk, T::null_request());
   int expected = 0;
   for (int j = 0; j < k; ++j) {
@@ -965,7 +978,7 @@ Task<void> BasicCompositor<F, T>::exchange(const std::vector<int>& members, int 
     in.peer = members[uj];
     in.dir_slot = base + static_cast<std::size_t>(me);
     in.buf = modeled_ ? nullptr : rbuf + off[uj];
-    in.overflow = modeled_ ? nullptr : &overflow_[uj];
+    in.overflow = modeled_ ? nullptr : overflow_at(uj);
     post_recv(in, cap[uj], t_piece);
     reqs_[uj] = in.req;
     ++expected;
@@ -1001,11 +1014,13 @@ Task<void> BasicCompositor<F, T>::exchange(const std::vector<int>& members, int 
     // in memory at the same time, so they go now, not at the end of the round.
     for (std::size_t j = 0; j < uk; ++j)
       if (j != static_cast<std::size_t>(me)) pieces_[j].release_index();
-    // The image the pieces were cut from: they own their runs, so its index is not read again
-    // (the caller's input, cur_ptr_ == nullptr, is the caller's to keep).
-    if (cur_ptr_ && current_.runs == cur_ptr_->runs().data()) {
-      cur_ptr_->release_index();
-      current_ = cur_ptr_->view();
+    // The image the pieces were cut from: they own their runs, so its index is not read again.
+    // Ours (a round's result, or the input handed over or encoded here); a view of the caller's
+    // input, or of interlacing's copy, is left alone.
+    EncodedImage<F>* cut = cur_ptr_ ? cur_ptr_ : &input_;
+    if (!cut->runs().empty() && current_.runs == cut->runs().data() && current_.nruns == cut->runs().size()) {
+      cut->release_index();
+      current_ = cut->view();
     }
   }
 

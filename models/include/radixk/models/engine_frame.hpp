@@ -33,15 +33,15 @@ inline void* plain_allocate(std::size_t bytes, void*) { return ::operator new(by
 inline void plain_free(void* p, std::size_t, void*) { ::operator delete(p); }
 }  // namespace detail
 
-/// Runs one frame of p = images.size() ranks: images[r] and boxes[r] are rank r's input (an
-/// index-only EncodedImage covering the frame, and its bounding boxes), `order` the visibility
-/// order. cfg.payload must be PayloadWork::index_only; cfg.charge is not used (each rank's clock
-/// is charged cfg.costs by the world). Returns every rank's RankStats, times in simulated seconds.
+namespace detail {
+// simulate_frame's body; `consume` (the same vector as `images`, or nullptr) hands each rank's
+// input over to its compositor.
 template <class F>
-std::vector<RankStats> simulate_frame(NetTopology& topo, const std::vector<EncodedImage<F>>& images,
-                                      const std::vector<std::vector<Box>>& boxes, const VisibilityOrder& order,
-                                      const ComposeConfig& cfg, const EngineOptions& options = {},
-                                      FrameReport* report = nullptr) {
+std::vector<RankStats> simulate_frame_impl(NetTopology& topo, const std::vector<EncodedImage<F>>& images,
+                                           std::vector<EncodedImage<F>>* consume,
+                                           const std::vector<std::vector<Box>>& boxes, const VisibilityOrder& order,
+                                           const ComposeConfig& cfg, const EngineOptions& options,
+                                           FrameReport* report) {
   const int p = static_cast<int>(images.size());
   if (p < 1) throw Error("simulate_frame: no ranks");
   if (boxes.size() != images.size())
@@ -54,19 +54,22 @@ std::vector<RankStats> simulate_frame(NetTopology& topo, const std::vector<Encod
   // The modeled payload's message buffer: the model copies no modeled bytes, so plain memory
   // serves (SMPI needs its shared malloc for the same role).
   PixelAllocator shared;
-  shared.allocate = detail::plain_allocate;
-  shared.deallocate = detail::plain_free;
+  shared.allocate = plain_allocate;
+  shared.deallocate = plain_free;
   std::vector<std::unique_ptr<BasicCompositor<F, ModelTransport>>> comps;
   comps.reserve(static_cast<std::size_t>(p));
   std::vector<EncodedView<F>> views;  // the tasks hold references: these outlive them
-  views.reserve(static_cast<std::size_t>(p));
-  for (const auto& img : images) views.push_back(img.view());
+  if (!consume) {
+    views.reserve(static_cast<std::size_t>(p));
+    for (const auto& img : images) views.push_back(img.view());
+  }
   std::vector<Task<void>> tasks;
   tasks.reserve(static_cast<std::size_t>(p));
   for (int r = 0; r < p; ++r) {
     comps.push_back(std::make_unique<BasicCompositor<F, ModelTransport>>(nullptr, &shared));
     const auto ur = static_cast<std::size_t>(r);
-    tasks.push_back(comps[ur]->compose_task(world.transport(r), views[ur], boxes[ur], order, cfg));
+    tasks.push_back(consume ? comps[ur]->compose_task(world.transport(r), std::move((*consume)[ur]), boxes[ur], order, cfg)
+                            : comps[ur]->compose_task(world.transport(r), views[ur], boxes[ur], order, cfg));
   }
   world.run(tasks);
   std::vector<RankStats> stats;
@@ -80,6 +83,30 @@ std::vector<RankStats> simulate_frame(NetTopology& topo, const std::vector<Encod
   // Rank 0's compositor owns the directory and buffer every rank's uses: destroy it last.
   for (std::size_t r = comps.size(); r-- > 0;) comps[r].reset();
   return stats;
+}
+}  // namespace detail
+
+/// Runs one frame of p = images.size() ranks: images[r] and boxes[r] are rank r's input (an
+/// index-only EncodedImage covering the frame, and its bounding boxes), `order` the visibility
+/// order. cfg.payload must be PayloadWork::index_only; cfg.charge is not used (each rank's clock
+/// is charged cfg.costs by the world). Returns every rank's RankStats, times in simulated seconds.
+template <class F>
+std::vector<RankStats> simulate_frame(NetTopology& topo, const std::vector<EncodedImage<F>>& images,
+                                      const std::vector<std::vector<Box>>& boxes, const VisibilityOrder& order,
+                                      const ComposeConfig& cfg, const EngineOptions& options = {},
+                                      FrameReport* report = nullptr) {
+  return detail::simulate_frame_impl<F>(topo, images, nullptr, boxes, order, cfg, options, report);
+}
+
+/// The same, consuming the inputs: each rank's image is handed to its compositor, which frees its
+/// index once round 0 has cut it, so the frame's peak holds no rank's whole input (the images are
+/// left empty). For a frame whose inputs are not needed again (the last of a run).
+template <class F>
+std::vector<RankStats> simulate_frame(NetTopology& topo, std::vector<EncodedImage<F>>&& images,
+                                      const std::vector<std::vector<Box>>& boxes, const VisibilityOrder& order,
+                                      const ComposeConfig& cfg, const EngineOptions& options = {},
+                                      FrameReport* report = nullptr) {
+  return detail::simulate_frame_impl<F>(topo, images, &images, boxes, order, cfg, options, report);
 }
 
 }  // namespace radixk::models
