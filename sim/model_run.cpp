@@ -83,34 +83,35 @@ std::unique_ptr<models::NetTopology> make_topology(const ModelRun& run) {
   }
 }
 
-// Memory of a model run (peak RSS, /usr/bin/time -v, this project's 2-core host, 2026-12-22,
-// after receivers free the pieces they composited and the network model its done flows;
-// radixk-sim --engine model --machine intrepid --megapixels 64 --lb off --quiet; KB):
-//   p = 256 k auto ([128, 2], 32,768 messages): 58,940; p = 512 ([128, 4], 66,560): 101,608;
-//   p = 1024 ([128, 8], 137,216): 182,128; p = 1024 --k 8 ([8, 8, 8, 2], 22,528): 56,208;
-//   p = 2048 --k 8 (49,152): 94,396; p = 4096 --k 8 (114,688): 162,476; p = 4096 k auto
-//   ([32, 32, 4], 266,240): 266,320; p = 32768 k auto ([32, 32, 32], 3,047,424): 1,832,960.
-// A least-squares reading with a term per message in flight (the largest k - 1, p times):
-// 17 MiB + 32 KiB per rank (its input included) + 1.18 KiB per message in flight, and nothing
-// per message sent (-0.1 B): what a message keeps once done is a byte of state. The estimate
-// rounds up: 16 MiB for the program, 40 KiB per rank, 1.25 KiB per message in flight, 16 B per
-// message, plus the input (256 B + 16 B per row of its index): 0.07 .. 2.66 GiB for the runs
-// above, 1.25 to 1.6 times what they took (jaguar 32,768 64 MP: 1.69 GiB for 0.86; jaguar 8,192
-// 32 MP --lb on: 1.63 for 0.75). The estimate before these cuts (64 KiB per rank, 1 KiB per
-// message) was 2.8 times the 32K run's peak, and refused runs that fit. `--dry-run` prints it.
-constexpr std::uint64_t kProgramBytes = 16u << 20;
-constexpr std::uint64_t kEngineBytesPerRank = 40 * 1024;
-constexpr std::uint64_t kBytesPerMessageInFlight = 1280;
-constexpr std::uint64_t kBytesPerMessage = 16;
+// Memory of a model run (peak RSS, /usr/bin/time, this project's 2-core host, 2026-12-22,
+// after the modeled payload frees each round's indices as soon as they are read and the engine
+// hands every rank's input to its compositor; radixk-sim --engine model --megapixels 64 --lb off
+// --quiet; KB; the k lists in brackets):
+//   intrepid p = 256 k auto ([128, 2]): 38,664; 512 ([128, 4]): 67,192; 1,024 ([128, 8]): 123,696;
+//   1,024 --k 8 ([8, 8, 8, 2]): 28,188; 2,048 --k 8: 45,876; 4,096 --k 8: 80,436; 4,096 k auto
+//   ([32, 32, 4]): 170,060; 32,768 k auto ([32, 32, 32]): 1,288,124; jaguar 4,096 k auto
+//   ([64, 64]): 268,068; jaguar 32,768 ([8, 8, 8, 8, 8]): 491,348.
+// A least-squares reading: 19.4 MiB + 3.8 KiB per rank + 565 B per message in flight (the
+// largest k - 1, p times) + 194 B per message a rank sends in the frame. The estimate rounds up:
+// 24 MiB for the program, 8 KiB per rank, 640 B per message in flight, 224 B per message, plus
+// the input (256 B + 16 B per row of its index): 1.2 to 1.7 times what the runs above took. The
+// estimate before these cuts (40 KiB a rank, 1.25 KiB a message in flight, 16 B a message) was
+// 1.7 to 2.8 times their peaks now, and refused runs that fit. `--dry-run` prints it.
+constexpr std::uint64_t kProgramBytes = 24u << 20;
+constexpr std::uint64_t kEngineBytesPerRank = 8 * 1024;
+constexpr std::uint64_t kBytesPerMessageInFlight = 640;
+constexpr std::uint64_t kBytesPerMessage = 224;
 constexpr std::uint64_t kInputBytesPerRank = 256, kInputBytesPerRow = 16;
 // Balancing gathers every rank's boxes (4 int64 each, the allgatherv's result); the model engine
 // gives every rank one copy (ModelTransport::allgatherv_shared) and the compositor memoizes the
 // partitions in it, so it is counted once, not per rank (before 2026-12-22 it was per rank: p^2
 // boxes). 80 B a box rounds up the copy (32 B), the block unions and partitions made from it.
 // Balancing's redistribution adds up to k - 1 messages a round but the last (counted as messages).
-// Measured (peak RSS, 2026-12-22): jaguar, 32 MP, k auto, --lb on / --lb off: 90 / 74 MiB at
-// p = 1,024, 545 / 456 MiB at 4,096, 1,259 / 861 MiB at 8,192; estimated 134 / 113, 1,056 / 804
-// and 2,599 / 1,590 MiB.
+// Measured (peak RSS, 2026-12-22, with the cuts above): jaguar, 32 MP, k auto, --lb on / --lb
+// off: 29 / 25 MiB at p = 1,024, 274 / 256 MiB at 4,096, 751 / 494 MiB at 8,192; estimated 0.06 /
+// 0.05, 0.55 / 0.34 and 1.17 / 0.65 GiB. Also within the estimate: intrepid 1,024 16 MP volume
+// (110 MiB, 0.15 GiB), jaguar 512 8 MP volume zoom 1.5 (22 MiB, 0.05), lens 8 (8 MiB, 0.02),
+// jaguar 32,768 4 MP k 4 (351 MiB, 0.53).
 constexpr std::uint64_t kBytesPerGatheredBox = 80;
 
 /// Rows of nonempty pixels of one rank (what its index costs): synthetic, its boxes' rows; volume,
