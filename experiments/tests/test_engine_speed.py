@@ -189,6 +189,28 @@ def main():
               "--table1 with a ktune that has --engine runs `ktune.py --engine model --jobs 2 ...` (%s)" % kc)
         check(len(t1) == 2 and t1[1]["points"] == 4240 and t1[1]["ok"] == 7 and "ktune" in t1[1]["via"],
               "the full grid is 4240 points; the record counts ktune's results (%s)" % (t1[1:] or text[-400:]))
+        # a built-in torus grown: BASE@XxYxZ is written out and run; bad ones are refused up front
+        n0 = len(lines(calls))
+        rc, text = run(base + ["--machines", "jaguar@42x53x40", "--procs", "1048576", "--keep-runs"], env)
+        new = lines(calls)[n0:]
+        rec = [r for r in lines(out + ".jsonl") if r.get("machine") == "jaguar@42x53x40"]
+        spec = {}
+        if len(new) == 1 and os.path.exists(new[0].get("machine", "")):
+            with open(new[0]["machine"]) as f:
+                spec = json.load(f)
+        with open(os.path.join(REPO, "platforms", "machines", "jaguar.json")) as f:
+            jag = json.load(f)
+        check(rc == 0 and len(rec) == 1 and rec[0]["rc"] == 0 and "--machine jaguar@42x53x40" in rec[0]["command"],
+              "jaguar@42x53x40 at p = 1048576 runs and is recorded under that name (%s)" % text[-400:])
+        check(spec.get("network", {}).get("topology", {}).get("dims") == [42, 53, 40]
+              and spec.get("nodes", {}).get("value") == 42 * 53 * 40 and "what-if" in spec["nodes"]["source"]
+              and spec.get("node") == jag["node"] and spec["network"]["link"] == jag["network"]["link"]
+              and spec.get("placement") == jag["placement"] and spec.get("name") == "jaguar-42x53x40",
+              "the file given to radixk-sim is jaguar's with the torus grown, marked what-if (%s)"
+              % {k: spec.get(k) for k in ("name", "nodes")})
+        for bad, says in (("jaguar@42x53", "XxYxZ"), ("lens@4x4x4", "not a 3D torus"), ("nosuch@4x4x4", "no built-in")):
+            rc, text = run(base + ["--machines", bad, "--procs", "8"], env)
+            check(rc != 0 and says in text, "%s is refused, saying %r (%d: %s)" % (bad, says, rc, text[-300:]))
     if failures:
         print("%d check(s) failed" % len(failures))
         return 1

@@ -24,6 +24,11 @@ build_points, plus "engine": "model") through the sweep runner. Target:
 The machine files limit p (radixk-sim refuses more before it starts: intrepid 40,960 nodes of
 up to 4 ranks, jaguar 224,256 ranks): 1M ranks need a larger machine file (--machines FILE.json)
 or --sim-arg options; a refused run is recorded with its exit status and log tail.
+A machine BASE@XxYxZ (e.g. jaguar@42x53x40, 89,040 nodes of 12: 1,068,480 ranks) is a what-if:
+the built-in torus machine BASE with its torus grown to X x Y x Z nodes and nothing else changed
+(node, links, routers, NIC, placement policy); its file is written into the runs folder.
+
+  sim/bench/engine_speed.py --machines jaguar@42x53x40 --procs 1048576
 
 Each finished run is appended at once to <out>.jsonl (JSON lines); a rerun
 skips (machine, p) already recorded with exit status 0 (--again reruns
@@ -162,10 +167,58 @@ def check_model_sim(sim):
 
 def capacity(machine):
     import autotune
+    if "@" in machine:
+        try:
+            spec = grown_torus(machine)
+        except ValueError:
+            return None
+        return spec["nodes"]["value"] * spec["node"]["ranks_per_node"]["value"]
     try:
         return autotune.capacity(autotune.resolve_machine(machine)[1])
     except SystemExit:
         return None
+
+
+def grown_torus(name):
+    """The machine description of BASE@XxYxZ: built-in BASE (a 3D torus) grown to X x Y x Z nodes.
+
+    ValueError names what is wrong with the name."""
+    base, _, dims_text = name.partition("@")
+    path = os.path.join(REPO, "platforms", "machines", base + ".json")
+    if not os.path.exists(path):
+        raise ValueError("%s: no built-in machine %r (platforms/machines/)" % (name, base))
+    try:
+        dims = [int(x) for x in dims_text.split("x")]
+    except ValueError:
+        dims = []
+    if len(dims) != 3 or min(dims) < 2:
+        raise ValueError("%s: give the torus as XxYxZ, three integers >= 2 (e.g. jaguar@42x53x40)" % name)
+    with open(path) as f:
+        spec = json.load(f)
+    topo = spec.get("network", {}).get("topology", {})
+    if topo.get("kind") != "torus3d":
+        raise ValueError("%s: %s is not a 3D torus (its topology is %r)" % (name, base, topo.get("kind")))
+    old = "x".join(str(d) for d in topo["dims"])
+    nodes = dims[0] * dims[1] * dims[2]
+    what_if = "what-if (sim/bench/engine_speed.py): %s's %s torus grown to %s, nothing else changed" % (base, old, dims_text)
+    spec["name"] = "%s-%s" % (base, dims_text)
+    spec["description"] = "What-if, not a real machine: %s with its torus grown to %s nodes. %s" % (
+        base, dims_text, spec.get("description", ""))
+    topo["dims"] = dims
+    topo["source"] = what_if + "; the base's: " + topo.get("source", "")
+    spec["nodes"] = {"value": nodes, "unit": "nodes", "source": what_if}
+    return spec
+
+
+def machine_arg(m, runs_dir):
+    """radixk-sim's --machine for m: a built-in name or file as given, BASE@XxYxZ written out."""
+    if "@" not in m:
+        return m
+    spec = grown_torus(m)
+    path = os.path.join(runs_dir, spec["name"] + ".json")
+    with open(path, "w") as f:
+        json.dump(spec, f, indent=1)
+    return path
 
 
 def portable(cmd):
@@ -198,7 +251,8 @@ def run_series(args, sim, jsonl, md):
                 continue
             run_dir = tempfile.mkdtemp(prefix="engine-speed-%s-p%d-" % (m, p), dir=args.runs_dir)
             res = os.path.join(run_dir, "result.jsonl")
-            cmd = [sim, "--engine", "model", "--machine", m, "--procs", str(p), "--megapixels", str(study.num(args.megapixels)),
+            cmd = [sim, "--engine", "model", "--machine", machine_arg(m, run_dir), "--procs", str(p),
+                   "--megapixels", str(study.num(args.megapixels)),
                    "--k", "auto", "--lb", "auto", "--payload", "modeled"] + args.sim_arg + [
                    "--run-dir", run_dir, "--json", res, "--quiet"]
             shown_cmd = [sim, "--engine", "model", "--machine", m, "--procs", str(p), "--megapixels",
@@ -467,7 +521,14 @@ def main(argv=None):
         args.procs = procs or list(DEFAULT_PROCS)
         for m in args.machines:
             if capacity(m) is None:
-                ap.error("--machines: unknown machine %r (a built-in name or a machine JSON file)" % m)
+                why = ""
+                if "@" in m:
+                    try:
+                        grown_torus(m)
+                    except ValueError as e:
+                        why = ": " + str(e)
+                ap.error("--machines: unknown machine %r (a built-in name, a machine JSON file, or BASE@XxYxZ, a "
+                         "built-in torus grown)%s" % (m, why))
     jsonl, md = args.out + ".jsonl", args.out + ".md"
     try:
         sim = check_model_sim(args.sim or sweep.default_sim())
