@@ -1,6 +1,7 @@
 """Shared plumbing of the study commands: run a sweep with an invocation
 log, and the report sections every study has (invocations, failures)."""
 
+import argparse
 import json
 import os
 import sys
@@ -111,9 +112,10 @@ def run(points, out, runs, args, weight=None, row=None, reuse=()):
     sweep.merge_parts(results)
     if not args.report_only:
         be = backend(args, name=os.path.basename(os.path.abspath(out)))
+        reuse = (() if getattr(args, "no_reuse", False) else tuple(reuse)) + tuple(getattr(args, "reuse", None) or ())
         sw = sweep.Sweep(points, results, runs, jobs=args.jobs, sim=args.sim, timeout=args.timeout,
                          weight=weight, row=row, retry_failed=args.retry_failed,
-                         reuse=() if getattr(args, "no_reuse", False) else reuse, backend=be)
+                         reuse=reuse, backend=be)
         started = time.strftime("%Y-%m-%dT%H:%M:%S")
         t0 = time.time()
         error = None
@@ -383,9 +385,23 @@ def common_args(ap):
     ap.add_argument("--timeout", type=float, help="seconds per simulation before it is recorded as failed")
     ap.add_argument("--retry-failed", action="store_true", help="rerun simulations recorded as failed")
     ap.add_argument("--report-only", action="store_true", help="no simulations: report what results.jsonl has")
+    ap.add_argument("--reuse", action="append", metavar="RESULTS", type=reuse_file,
+                    help="another study's results.jsonl (repeatable): a point that is the same simulation as a "
+                         "successful record there (every option equal; SMPI records match with or without "
+                         "\"engine\": \"smpi\") is copied from it, marked reused_from, instead of simulated again")
     ap.add_argument("--sim", help="radixk-sim executable (default $RADIXK_SIM, else the repository's own "
                                   "build/sim/radixk-sim)")
     slurm_args(ap)
+
+
+def reuse_file(path):
+    """--reuse's argument: an existing results file (checked before anything runs)."""
+    if os.path.isdir(path):
+        path = os.path.join(path, "results.jsonl")
+    if not os.path.isfile(path):
+        raise argparse.ArgumentTypeError("%s: no such results file (give a study's results.jsonl or its folder)"
+                                         % path)
+    return path
 
 
 def slurm_args(ap):

@@ -172,6 +172,16 @@ def point_key(point):
     return hashlib.sha1(canonical(point).encode("utf-8")).hexdigest()[:16]
 
 
+def simulation_key(point):
+    """The key of the simulation a point runs: its point_key, except that an explicit
+    "engine": "smpi" (radixk-sim's default engine) is dropped, so that a validation
+    study's SMPI point and a study's point without an engine, the same simulation,
+    match (reuse). Every other option, the model engine's included, stays in it."""
+    if point.get("engine") == "smpi":
+        point = {k: v for k, v in point.items() if k != "engine"}
+    return point_key(point)
+
+
 def point_args(point):
     """radixk-sim arguments for the point's options (without run-dir/json)."""
     args = []
@@ -416,11 +426,14 @@ class Sweep:
     row         -- function point -> row label, for "row done" messages
     retry_failed -- rerun points whose last record is a failure
     extra       -- function point -> dict merged into the record (labels)
-    reuse       -- other results files: a pending point whose key has a
-                   successful record there is not simulated again; that
-                   record is copied into `results` with "reused_from" (the
-                   key is a hash of every option, so it is the same
-                   simulation; e.g. study 6's Radix-k half is study 5)
+    reuse       -- other results files: a pending point that is the same
+                   simulation as a successful record there (every option
+                   equal, simulation_key: an explicit "engine": "smpi" is
+                   SMPI's default and counts as absent) is not simulated
+                   again; that record is copied into `results` under the
+                   point's own key, with "reused_from" (e.g. study 6's
+                   Radix-k half is study 5; a study's SMPI points, the
+                   validation study's)
     """
 
     def __init__(self, points, results, runs_dir, jobs=2, sim=None, keep_runs=False,
@@ -563,16 +576,20 @@ class Sweep:
             return todo, 0
         found = {}
         for path in self.reuse:
-            for k, r in read_results(path).items():
-                if r.get("status") == "ok" and k not in found:
-                    found[k] = (path, r)
+            for r in read_results(path).values():
+                if r.get("status") != "ok" or not isinstance(r.get("point"), dict):
+                    continue
+                found.setdefault(simulation_key(r["point"]), (path, r))
         rest, n = [], 0
         for p in todo:
-            hit = found.get(point_key(p))
+            hit = found.get(simulation_key(p))
             if hit is None:
                 rest.append(p)
                 continue
-            rec = dict(hit[1], reused_from=os.path.relpath(hit[0], os.path.dirname(os.path.abspath(self.results))))
+            # under this point's own key and options (a reused SMPI record may have said
+            # "engine": "smpi" explicitly, or not)
+            rec = dict(hit[1], key=point_key(p), point=p,
+                       reused_from=os.path.relpath(hit[0], os.path.dirname(os.path.abspath(self.results))))
             if self.extra:
                 rec.update(self.extra(p))
             append_record(self.results, rec)

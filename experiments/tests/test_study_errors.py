@@ -134,6 +134,10 @@ def main():
     r = ktune(["--sim", fake, "--runs-dir", os.path.join(afile, "sub"), "--out", os.path.join(tmp, "o5")], env=env)
     check(one_error(r, "cannot write to", "--runs-dir") and nothing_recorded("o5"),
           "a runs folder that cannot be created: one error naming --runs-dir")
+    r = ktune(["--sim", fake, "--reuse", os.path.join(tmp, "no-such-study")] + out_of("o5b"), env=env)
+    check(r.returncode == 2 and "--reuse" in r.stderr and "no such results file" in r.stderr
+          and nothing_recorded("o5b"), "--reuse of a missing results file: refused before anything runs: %s"
+          % r.stderr.strip().splitlines()[-1][:160])
     nomp = os.path.join(tmp, "no-matplotlib", "matplotlib")
     os.makedirs(nomp)
     with open(os.path.join(nomp, "__init__.py"), "w") as f:

@@ -213,6 +213,27 @@ def main():
     sweep.Sweep(grid2, results, runs, jobs=1, sim=fake, progress=False, reuse=[other]).run()
     check(len(calls(callf)) == n, "a copied record counts as done on the next run")
 
+    # an explicit "engine": "smpi" (the validation study's SMPI side) is SMPI's default, the
+    # same simulation as a point without it; a model record is not
+    val = os.path.join(tmp, "val", "results.jsonl")
+    smpi_pt = {"machine": "fake", "procs": 1024, "engine": "smpi"}
+    model_pt = {"machine": "fake", "procs": 2048, "engine": "model"}
+    sweep.Sweep([smpi_pt, model_pt], val, runs, jobs=1, sim=fake, progress=False).run()
+    n = len(calls(callf))
+    plain = [{"machine": "fake", "procs": 1024}, {"machine": "fake", "procs": 2048}]
+    summ = sweep.Sweep(plain, results, runs, jobs=1, sim=fake, progress=False, reuse=[val]).run()
+    c = calls(callf)
+    recs = sweep.read_results(results)
+    got = recs.get(sweep.point_key(plain[0]), {})
+    check(summ.get("reused") == 1 and len(c) == n + 1 and c[-1]["procs"] == "2048" and "engine" not in c[-1],
+          "an engine-smpi record is reused for the point without an engine; the model's is simulated")
+    check(got.get("point") == plain[0] and got.get("key") == sweep.point_key(plain[0])
+          and got["records"][0]["ks"] == [1024] and got.get("reused_from") == os.path.join("val", "results.jsonl"),
+          "the reused record is filed under the point's own key and options")
+    check(sweep.simulation_key(smpi_pt) == sweep.point_key(plain[0])
+          and sweep.simulation_key(model_pt) != sweep.point_key(plain[1]),
+          "simulation_key drops only engine smpi")
+
     # Ctrl-C, and SIGTERM (a batch system's stop, `kill`): run a sweep in a
     # child process, signal it after the first records land, check nothing is
     # lost or half-written and the rerun completes only the rest.
