@@ -239,6 +239,7 @@ def report(out, args, rows, model_seed, smpi_seed, model_cells, smpi_cells, ptab
     L.append("| machine | p | " + " | ".join("%d MP: paper / model / SMPI / confirmed" % s for s in sizes) + " |")
     L.append("|---|---|" + "---|" * len(sizes))
     counts = {"model": [0, 0], "smpi": [0, 0]}
+    any_short = False
     for m in sorted(ptab):
         for p in sorted(ptab[m]):
             cells = []
@@ -251,10 +252,13 @@ def report(out, args, rows, model_seed, smpi_seed, model_cells, smpi_cells, ptab
                         parts.append("")
                         continue
                     best = min(byk, key=lambda k: byk[k]["mean"])
-                    counts[name][1] += 1
-                    counts[name][0] += best == pk
+                    short = len({byk[k]["n"] for k in paper.k_values_for(p)}) > 1  # some k at fewer placements
+                    if not short:
+                        counts[name][1] += 1
+                        counts[name][0] += best == pk
+                    any_short = any_short or short
                     txt = "%d (%d)" % (best, byk[best]["n"]) if name == "model" else str(best)
-                    parts.append("**%s**" % txt if best == pk else txt)
+                    parts.append(("**%s**" % txt if best == pk else txt) + ("‡" if short else ""))
                 conf = ""
                 row = next((r for r in rows if r["cell"] == (m, p, mp) and r["ks"]), None)
                 if row:
@@ -274,6 +278,10 @@ def report(out, args, rows, model_seed, smpi_seed, model_cells, smpi_cells, ptab
     L.append("")
     L.append("Cells with a complete row: model %d of 144 (%d agree with the paper), SMPI %d (%d agree).\n" % (
         counts["model"][1], counts["model"][0], counts["smpi"][1], counts["smpi"][0]))
+    if any_short:
+        L.append("‡: some k of the cell ran at fewer placements than the others (the rest failed, see the "
+                 "study's report): its target is the best mean over the placements each k ran, and the cell "
+                 "is not counted above.\n")
     if variants:
         L.append("†: SMPI's choice from points run with a SimGrid option (sections above), where the default "
                  "options did not complete the pair.\n")

@@ -138,6 +138,19 @@ def main():
               "3 SMPI simulations: |error|" in rep, "the default points' summary does not count the option's")
         row = next((l for l in rep.split("## Table 1 in full")[1].splitlines() if l.startswith("| jaguar | 4096 |")), "")
         check(row.split("|")[4].strip().endswith("/ 128†"), "jaguar's cell: SMPI's choice with the option: %r" % row)
+        check("Cells with a complete row: model 2 of 144" in rep and "‡" not in rep,
+              "both model cells complete, nothing marked")
+
+        # A cell one of whose k ran at fewer placements (a failed run) is marked and not counted.
+        model2 = os.path.join(tmp, "model-short")
+        write(model2, [r for r in recs if not (r["point"]["machine"] == "jaguar" and r["point"]["k"] == 128
+                                               and r["point"]["seed"] == 2)])
+        p = run("--model", model2, *common[2:], "--report-only")
+        rep = open(os.path.join(out, "report.md")).read()
+        row = next((l for l in rep.split("## Table 1 in full")[1].splitlines() if l.startswith("| jaguar | 4096 |")), "")
+        check(p.returncode == 0 and "128 (1)‡" in row.split("|")[4] and "Cells with a complete row: model 1 of 144" in rep
+              and "‡: some k of the cell ran at fewer placements" in rep,
+              "a cell with a k short of placements is marked and not counted: %r" % row)
         p = run(*common, "--smpi-cfg", "precision", "--list")
         check(p.returncode != 0 and "KEY:VALUE" in p.stderr, "--smpi-cfg without a colon refused: " + p.stderr)
 
