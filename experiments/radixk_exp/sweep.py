@@ -588,8 +588,10 @@ class Sweep:
                 continue
             # under this point's own key and options (a reused SMPI record may have said
             # "engine": "smpi" explicitly, or not)
-            rec = dict(hit[1], key=point_key(p), point=p,
-                       reused_from=os.path.relpath(hit[0], os.path.dirname(os.path.abspath(self.results))))
+            here = os.path.dirname(os.path.abspath(self.results))
+            rec = dict(hit[1], key=point_key(p), point=p, reused_from=os.path.relpath(hit[0], here))
+            if rec.get("run_dir"):  # relative to its own results file: rebased onto this one
+                rec["run_dir"] = os.path.relpath(run_dir_of(hit[1], hit[0]), here)
             if self.extra:
                 rec.update(self.extra(p))
             append_record(self.results, rec)

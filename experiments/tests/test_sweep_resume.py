@@ -230,6 +230,16 @@ def main():
     check(got.get("point") == plain[0] and got.get("key") == sweep.point_key(plain[0])
           and got["records"][0]["ks"] == [1024] and got.get("reused_from") == os.path.join("val", "results.jsonl"),
           "the reused record is filed under the point's own key and options")
+    # a kept run folder (relative to its own results file) is rebased onto the new one
+    deep = os.path.join(tmp, "deep", "er", "results.jsonl")
+    kept_pt = {"machine": "fake", "procs": 4096}
+    sweep.append_record(deep, {"key": sweep.point_key(kept_pt), "point": kept_pt, "status": "ok",
+                               "records": [{"ok": True, "total_s": 4.096, "ks": [4096]}], "run_dir": "runs/x"})
+    sweep.Sweep([kept_pt], results, runs, jobs=1, sim=fake, progress=False, reuse=[deep]).run()
+    got = sweep.read_results(results).get(sweep.point_key(kept_pt), {})
+    check(got.get("run_dir") == os.path.join("deep", "er", "runs", "x")
+          and sweep.run_dir_of(got, results) == os.path.join(tmp, "deep", "er", "runs", "x"),
+          "the reused record's run folder still names the original one: %r" % got.get("run_dir"))
     check(sweep.simulation_key(smpi_pt) == sweep.point_key(plain[0])
           and sweep.simulation_key(model_pt) != sweep.point_key(plain[1]),
           "simulation_key drops only engine smpi")
