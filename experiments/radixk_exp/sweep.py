@@ -581,6 +581,7 @@ class Sweep:
                     continue
                 found.setdefault(simulation_key(r["point"]), (path, r))
         rest, n = [], 0
+        here = os.path.dirname(os.path.abspath(self.results))
         for p in todo:
             hit = found.get(simulation_key(p))
             if hit is None:
@@ -588,7 +589,6 @@ class Sweep:
                 continue
             # under this point's own key and options (a reused SMPI record may have said
             # "engine": "smpi" explicitly, or not)
-            here = os.path.dirname(os.path.abspath(self.results))
             rec = dict(hit[1], key=point_key(p), point=p, reused_from=os.path.relpath(hit[0], here))
             if rec.get("run_dir"):  # relative to its own results file: rebased onto this one
                 rec["run_dir"] = os.path.relpath(run_dir_of(hit[1], hit[0]), here)
