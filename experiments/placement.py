@@ -224,13 +224,14 @@ def copy_default_records(pts, defaults, results, sources):
     points that a study-1 results file holds: the same simulation without an
     explicit --placement (same options otherwise; radixk-sim gives the
     machine's default then). Only for sources drawn by the same model as this
-    run (keys do not say which model). Returns how many were copied."""
+    run (keys do not say which model; records whose input files changed since, sweep.stale, are
+    not copied). Returns how many were copied."""
     if not sources:
         return 0
     found = {}
     for src in sources:
         for k, r in sweep.read_results(src).items():
-            if r.get("status") == "ok" and k not in found:
+            if r.get("status") == "ok" and k not in found and not sweep.stale(r):
                 found[k] = (src, r)
     done = sweep.read_results(results)
     base = os.path.dirname(os.path.abspath(results))

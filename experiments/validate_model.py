@@ -159,11 +159,14 @@ def read_smpi_records(paths):
         if not os.path.exists(path):
             raise ValueError("--smpi-records %s: no such file (give a study's results.jsonl or "
                              "docs/scale-results.jsonl)" % sweep.shown(path))
-        n = 0
+        n = n_stale = 0
         src = study.portable_argv([path])[0]
         for rec in sweep.read_results(path).values():  # the study format (records with "key")
             pt = rec.get("point")
             if rec.get("status") != "ok" or not isinstance(pt, dict) or pt.get("engine", "smpi") != "smpi":
+                continue
+            if sweep.stale(rec):  # made from other machine or calibration files than today's
+                n_stale += 1
                 continue
             r = (rec.get("records") or [{}])[0]
             if "total_s" not in r:
@@ -187,6 +190,10 @@ def read_smpi_records(paths):
                 out[bare(pt)] = {"point": pt, "total_s": rec["simulated_total_s"], "wall_s": rec.get("wall_s"),
                                  "ks": rec.get("ks"), "balanced": None, "source": src, "date": rec.get("date")}
                 n += 1
+        if n_stale:
+            sys.stderr.write("--smpi-records %s: %d record(s) left out, made from other input files (machine, "
+                             "calibration) than the current ones; rerun their study to compare them\n"
+                             % (sweep.shown(path), n_stale))
         if n == 0:
             raise ValueError("--smpi-records %s holds no successful SMPI record (neither a study's results.jsonl "
                              "records nor scale-benchmark records with procs and simulated_total_s)"

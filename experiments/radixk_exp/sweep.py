@@ -25,6 +25,16 @@ rerun after the fix runs the point. (Records an older runner wrote for such
 failures, reason "runner error: ...", are ignored on reading.) A rerun says
 how many recorded failures it skips and that --retry-failed reruns them.
 
+A point's options do not say everything its result depends on: the files it
+reads do too (the machine file a built-in name stands for, or the one a path
+names; the host calibration; a --ktable or volume file). Each new record
+carries their digests (``"inputs"``, :func:`input_digests`), and a recorded
+point whose files have changed since (a machine file edited for a what-if, a
+new calibration) is stale (:func:`stale`): a rerun simulates it again, and
+``reuse`` does not copy it. Records without digests (older runners) are
+taken as they are. The simulator's own code is not in the digests: results
+made by an older build of a changed cost model look current.
+
 Before any point runs, studies call :func:`preflight` (the simulator exists
 and starts, the output folders can be written, the Python modules the report
 needs import): a problem is one SetupError naming it and its fix.
@@ -165,6 +175,70 @@ ENGINE_OPTIONS = ("engine", "model_resolve_fraction")
 def without_engine(point):
     """The point's options without the engine's own (ENGINE_OPTIONS)."""
     return {k: v for k, v in point.items() if k not in ENGINE_OPTIONS}
+
+
+# The files radixk-sim reads when a point does not name them: the built-in machines and the
+# shipped host calibration of the repository's own build (platforms::machine_search_dirs,
+# models::default_calibration_path: the source tree first).
+MACHINES_DIR = os.path.join(REPO, "platforms", "machines")
+DEFAULT_CALIBRATION = os.path.join(REPO, "models", "data", "calibration-default.json")
+
+
+def _file_digest(path, cache):
+    """SHA-1 (16 hex digits) of a file's bytes, None when it cannot be read."""
+    path = os.path.abspath(path)
+    try:
+        st = os.stat(path)
+    except OSError:
+        return None
+    tag = (path, st.st_size, st.st_mtime_ns)
+    if tag not in cache:
+        try:
+            with open(path, "rb") as f:
+                cache[tag] = hashlib.sha1(f.read()).hexdigest()[:16]
+        except OSError:
+            return None
+    return cache[tag]
+
+
+_DIGESTS = {}  # (path, size, mtime) -> digest, for this process
+
+
+def input_digests(point, cache=None):
+    """{option: digest} of the files the point's simulation reads: "machine" (a built-in
+    name's file in platforms/machines, or the file the option names), "calibration" (the
+    option's file or the shipped default), and every other option whose value names an
+    existing file (--ktable, a volume). Paths are taken relative to the current folder, as
+    radixk-sim takes them. An option naming no readable file is left out."""
+    cache = _DIGESTS if cache is None else cache
+    out = {}
+    for opt, v in point.items():
+        if opt in _NOT_IN_KEY or not isinstance(v, str) or not v:
+            continue
+        if opt == "machine" and os.sep not in v and not v.endswith(".json"):
+            d = _file_digest(os.path.join(MACHINES_DIR, v + ".json"), cache)
+        elif os.sep in v or os.path.splitext(v)[1]:
+            d = _file_digest(v, cache) if os.path.isfile(v) else None
+        else:
+            continue
+        if d is not None:
+            out[opt] = d
+    if "calibration" not in point:
+        d = _file_digest(DEFAULT_CALIBRATION, cache)
+        if d is not None:
+            out["calibration"] = d
+    return out
+
+
+def stale(record, point=None, cache=None):
+    """Whether a record was made from other input files than the point's (default: the
+    record's own point) would read now: some file both name has another digest. A record
+    without digests is not stale (nothing to compare)."""
+    made = record.get("inputs")
+    if not isinstance(made, dict) or not made:
+        return False
+    now = input_digests(point if point is not None else record.get("point") or {}, cache)
+    return any(opt in now and now[opt] != d for opt, d in made.items())
 
 
 def point_key(point):
@@ -479,6 +553,7 @@ class Sweep:
         except OSError as e:
             raise RunnerError("cannot write the run folder %s (%s): pass --runs-dir a writable folder"
                               % (shown(run_dir), e.strerror or e))
+        inputs = input_digests(point)  # the files as the simulation starts to read them
         t0 = time.time()
         status, rc, reason = "ok", None, None
         with lf:
@@ -523,7 +598,8 @@ class Sweep:
             except (OSError, ValueError) as e:
                 status, reason = "failed", "unreadable result: %s" % e
         rec = {"key": key, "point": point, "status": status, "wall_s": round(wall, 3),
-               "finished": time.strftime("%Y-%m-%dT%H:%M:%S"), "returncode": rc}
+               "finished": time.strftime("%Y-%m-%dT%H:%M:%S"), "returncode": rc,
+               "inputs": inputs}
         if self.extra:
             rec.update(self.extra(point))
         # the run folder relative to the results file's folder (run_dir_of
@@ -557,6 +633,10 @@ class Sweep:
 
     # -- the sweep -----------------------------------------------------------
     def pending(self):
+        """(points to run, recorded results by key): points without a record, failed ones with
+        retry_failed, and stale ones (their input files changed since; counted in
+        stale_count)."""
+        self.stale_count = 0
         done = read_results(self.results)
         seen, todo = set(), []
         for p in self.points:
@@ -567,6 +647,9 @@ class Sweep:
             r = done.get(k)
             if r is None or (r.get("status") != "ok" and self.retry_failed):
                 todo.append(p)
+            elif stale(r, p):
+                todo.append(p)
+                self.stale_count += 1
         return todo, done
 
     def _take_reused(self, todo):
@@ -577,14 +660,14 @@ class Sweep:
         found = {}
         for path in self.reuse:
             for r in read_results(path).values():
-                if r.get("status") != "ok" or not isinstance(r.get("point"), dict):
+                if r.get("status") != "ok" or not isinstance(r.get("point"), dict) or stale(r):
                     continue
                 found.setdefault(simulation_key(r["point"]), (path, r))
         rest, n = [], 0
         here = os.path.dirname(os.path.abspath(self.results))
         for p in todo:
             hit = found.get(simulation_key(p))
-            if hit is None:
+            if hit is None or stale(hit[1], p):
                 rest.append(p)
                 continue
             # under this point's own key and options (a reused SMPI record may have said
@@ -622,8 +705,9 @@ class Sweep:
         """How many of the points have a recorded failure a rerun skips."""
         if self.retry_failed:
             return 0
-        keys = {point_key(p) for p in self.points}
-        return sum(1 for k in keys if k in done and done[k].get("status") != "ok")
+        by_key = {point_key(p): p for p in self.points}
+        return sum(1 for k, p in by_key.items()
+                   if k in done and done[k].get("status") != "ok" and not stale(done[k], p))
 
     def _run(self):
         merge_parts(self.results)
@@ -632,9 +716,11 @@ class Sweep:
         skipped = total - len(todo)
         n_fs = self.failed_skipped(done)
         todo, reused = self._take_reused(todo)
-        self._say("sweep: %d points, %d already in %s%s, %d%s to run %s"
+        self._say("sweep: %d points, %d already in %s%s%s, %d%s to run %s"
                   % (total, skipped, shown(self.results),
                      " (%d of them recorded failures, skipped: --retry-failed reruns them)" % n_fs if n_fs else "",
+                     "; %d recorded with other input files (the machine, calibration or table file changed "
+                     "since) run again" % self.stale_count if self.stale_count else "",
                      len(todo), " (%d more copied from %s)" % (reused, ", ".join(shown(r) for r in self.reuse))
                      if reused else "",
                      self.backend.describe() if self.backend else "with %d job(s)" % self.jobs))

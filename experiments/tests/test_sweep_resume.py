@@ -91,6 +91,67 @@ for i in range(40):
 """
 
 
+def input_file_checks(tmp, fake, callf, runs):
+    """A point whose machine (or table) file changed since it was recorded runs again; one whose
+    files are the same does not; reuse does not copy a record of other files; a record without
+    digests (an older runner's) is taken as it is."""
+    mfile = os.path.join(tmp, "what-if.json")
+    tfile = os.path.join(tmp, "table.json")
+    for path, text in ((mfile, '{"name": "what-if", "bw": 1}'), (tfile, '{"rows": 1}')):
+        with open(path, "w") as f:
+            f.write(text)
+    results = os.path.join(tmp, "inputs", "results.jsonl")
+    pts = [{"machine": mfile, "procs": 3}, {"machine": "fake", "procs": 5, "ktable": tfile}]
+    sweep.Sweep(pts, results, runs, jobs=1, sim=fake, progress=False).run()
+    rec = sweep.read_results(results)[sweep.point_key(pts[0])]
+    check(set(rec.get("inputs", {})) == {"machine", "calibration"}
+          and set(sweep.read_results(results)[sweep.point_key(pts[1])].get("inputs", {})) == {"ktable", "calibration"},
+          "a record carries the digests of the files its point reads: %r" % rec.get("inputs"))
+    n = len(calls(callf))
+    summ = sweep.Sweep(pts, results, runs, jobs=1, sim=fake, progress=False).run()
+    check(summ["ran"] == 0 and len(calls(callf)) == n, "the same files: a rerun runs nothing")
+    time.sleep(0.01)
+    with open(mfile, "w") as f:
+        f.write('{"name": "what-if", "bw": 2}')  # a what-if edited
+    with open(tfile, "w") as f:
+        f.write('{"rows": 2}')
+    log = []
+
+    class Stream:
+        def write(self, s):
+            log.append(s)
+
+        def flush(self):
+            pass
+    s = sweep.Sweep(pts, results, runs, jobs=1, sim=fake, stream=Stream())
+    summ = s.run()
+    c = calls(callf)
+    check(summ["ran"] == 2 and len(c) == n + 2 and s.stale_count == 2,
+          "files edited since: both points run again (%d run, %d stale)" % (summ["ran"], s.stale_count))
+    check(any("2 recorded with other input files" in m for m in log), "the rerun says why: %r" % "".join(log)[:300])
+    check(not sweep.stale(sweep.read_results(results)[sweep.point_key(pts[0])]),
+          "the new record is current")
+    # reuse: a record of the old file is not copied into another study
+    other = os.path.join(tmp, "inputs2", "results.jsonl")
+    old = dict(rec, key=sweep.point_key(pts[0]))
+    sweep.append_record(other, old)
+    check(sweep.stale(old), "a record of the file before the edit is stale")
+    summ = sweep.Sweep([pts[0]], os.path.join(tmp, "inputs3", "results.jsonl"), runs, jobs=1, sim=fake,
+                       progress=False, reuse=[other]).run()
+    check(summ["reused"] == 0 and summ["ran"] == 1, "reuse skips a stale record and simulates the point")
+    # a record without digests (written before they were recorded) is kept
+    legacy = os.path.join(tmp, "inputs4", "results.jsonl")
+    sweep.append_record(legacy, {k: v for k, v in rec.items() if k != "inputs"})
+    n = len(calls(callf))
+    summ = sweep.Sweep([pts[0]], legacy, runs, jobs=1, sim=fake, progress=False).run()
+    check(summ["ran"] == 0 and len(calls(callf)) == n, "a record without digests is not rerun")
+    # a built-in name is its file in platforms/machines
+    d = sweep.input_digests({"machine": "lens"})
+    with open(os.path.join(sweep.MACHINES_DIR, "lens.json"), "rb") as f:
+        want = sweep.hashlib.sha1(f.read()).hexdigest()[:16]
+    check(d.get("machine") == want and "calibration" in d, "a built-in machine's digest is its file's: %r" % d)
+
+
 def merge_parts_checks(tmp):
     """Slurm tasks' part files merged while they are written (by two
     mergers at once): every record once, none torn; a torn last line of a
@@ -243,6 +304,7 @@ def main():
     check(sweep.simulation_key(smpi_pt) == sweep.point_key(plain[0])
           and sweep.simulation_key(model_pt) != sweep.point_key(plain[1]),
           "simulation_key drops only engine smpi")
+    input_file_checks(tmp, fake, callf, runs)
 
     # Ctrl-C, and SIGTERM (a batch system's stop, `kill`): run a sweep in a
     # child process, signal it after the first records land, check nothing is
