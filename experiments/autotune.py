@@ -162,9 +162,12 @@ def initial_window(cands, prev, window):
     return w
 
 
-def point(machine, p, mp, k, seed, payload):
-    return {"machine": machine, "procs": p, "megapixels": mp, "k": k, "lb": "off", "seed": seed,
-            "payload": payload}
+def point(machine, p, mp, k, seed, payload, engine="smpi"):
+    """A simulation of the search, as radixk-sim runs it and as it is keyed in results.jsonl
+    (with the model engine, "engine": "model"; SMPI points keep the keys they always had)."""
+    pt = {"machine": machine, "procs": p, "megapixels": mp, "k": k, "lb": "off", "seed": seed,
+          "payload": payload}
+    return study.with_engine([pt], argparse.Namespace(engine=engine))[0]
 
 
 def weight(pt):
@@ -223,7 +226,7 @@ def tune(machine, procs, sizes, kvals, seeds, args, runner, log):
     prev = {}  # mp -> target of the previous row
 
     def key(p, mp, k, s):
-        return sweep.point_key(point(machine, p, mp, k, s, args.payload))
+        return sweep.point_key(point(machine, p, mp, k, s, args.payload, args.engine))
 
     for p in procs:
         cands, dup = candidates(p, kvals, not args.no_dedupe)
@@ -250,7 +253,7 @@ def tune(machine, procs, sizes, kvals, seeds, args, runner, log):
                 todo = [k for k in window if k not in tried]
                 if not todo:
                     break
-                res = runner.run([point(machine, p, mp, k, seeds[0], args.payload) for k in todo])
+                res = runner.run([point(machine, p, mp, k, seeds[0], args.payload, args.engine) for k in todo])
                 for k in todo:
                     tried.append(k)
                     r = res.get(key(p, mp, k, seeds[0]))
@@ -270,7 +273,8 @@ def tune(machine, procs, sizes, kvals, seeds, args, runner, log):
             if t1:
                 b = min(t1.values())
                 surv = sorted(k for k, t in t1.items() if margin < 0 or t <= (1.0 + margin) * b)
-            res = runner.run([point(machine, p, mp, k, s, args.payload) for k in surv for s in seeds[1:]])
+            res = runner.run([point(machine, p, mp, k, s, args.payload, args.engine)
+                              for k in surv for s in seeds[1:]])
             means, n = {}, {}
             for k in surv:
                 ts = [res[kk][0] for kk in (key(p, mp, k, s) for s in seeds[1:]) if kk in res] + [t1[k]]
@@ -308,29 +312,29 @@ def tune(machine, procs, sizes, kvals, seeds, args, runner, log):
     return cells
 
 
-def full_grid_points(machine, procs, sizes, kvals, seeds, payload):
+def full_grid_points(machine, procs, sizes, kvals, seeds, payload, engine="smpi"):
     pts = []
     for p in procs:
         ks = [k for k in sorted(kvals) if k <= p] or [max(2, p)]
         for mp in sizes:
             for k in ks:
                 for s in seeds:
-                    pts.append(point(machine, p, mp, k, s, payload))
+                    pts.append(point(machine, p, mp, k, s, payload, engine))
     return pts
 
 
-def full_grid_targets(machine, procs, sizes, kvals, seeds, payload, runner):
+def full_grid_targets(machine, procs, sizes, kvals, seeds, payload, runner, engine="smpi"):
     """{(p, mp): (k, ks, mean, complete)} by study 1's rule on the full grid."""
     out = {}
     for p in procs:
         ks = [k for k in sorted(kvals) if k <= p] or [max(2, p)]
         for mp in sizes:
-            pts = [point(machine, p, mp, k, s, payload) for k in ks for s in seeds]
+            pts = [point(machine, p, mp, k, s, payload, engine) for k in ks for s in seeds]
             res = runner.times(pts)
             means = {}
             for k in ks:
-                ts = [res[sweep.point_key(point(machine, p, mp, k, s, payload))][0] for s in seeds
-                      if sweep.point_key(point(machine, p, mp, k, s, payload)) in res]
+                ts = [res[sweep.point_key(point(machine, p, mp, k, s, payload, engine))][0] for s in seeds
+                      if sweep.point_key(point(machine, p, mp, k, s, payload, engine)) in res]
                 if ts:
                     means[k] = (sum(ts) / len(ts), len(ts))
             if not means:
@@ -553,9 +557,10 @@ def main(argv=None):
             log("comparing with the full grid (the simulations pruning skipped)")
             t1 = time.time()
             fr = Runner(results, runs, args)
-            fr.run(full_grid_points(sim_machine, procs, sizes, args.kvals, args.seeds_list, args.payload))
+            fr.run(full_grid_points(sim_machine, procs, sizes, args.kvals, args.seeds_list, args.payload, args.engine))
             t_full = time.time() - t1
-            full = full_grid_targets(sim_machine, procs, sizes, args.kvals, args.seeds_list, args.payload, fr)
+            full = full_grid_targets(sim_machine, procs, sizes, args.kvals, args.seeds_list, args.payload, fr,
+                                     args.engine)
     except KeyboardInterrupt:
         interrupted = True
         log("interrupted: writing what finished")
@@ -581,11 +586,11 @@ def main(argv=None):
         row_stats[p] = {"full": nk * len(sizes) * len(args.seeds_list), "pruned": pr}
     n_pruned = sum(r["pruned"] for r in row_stats.values())
     n_full = sum(r["full"] for r in row_stats.values())
-    pruned_keys = {sweep.point_key(point(sim_machine, p, mp, k, s, args.payload))
+    pruned_keys = {sweep.point_key(point(sim_machine, p, mp, k, s, args.payload, args.engine))
                    for (p, mp), c in cells.items() for k in c["tried"]
                    for s in (args.seeds_list if k in c["survivors"] else args.seeds_list[:1])}
     full_keys = {sweep.point_key(q) for q in full_grid_points(sim_machine, procs, sizes, args.kvals,
-                                                              args.seeds_list, args.payload)}
+                                                              args.seeds_list, args.payload, args.engine)}
     stats = {"pruned": n_pruned, "full_grid": n_full, "saved": n_full - n_pruned,
              "simulated_seconds_pruned": round(sim_seconds(pruned_keys, results), 1)}
     if full is not None:
@@ -704,7 +709,7 @@ def report(out, args, name, sim_machine, mdoc, procs, sizes, cells, full, row_st
     L.append("The load-balance threshold is not tuned: the table carries the machine file's lb_threshold_L (%s).\n"
              % _val(mdoc.get("lb_threshold_L"), 0.5))
     L += study.failures_md(out, [q for q in full_grid_points(sim_machine, procs, sizes, args.kvals,
-                                                              args.seeds_list, args.payload)])
+                                                              args.seeds_list, args.payload, args.engine)])
     study.write_report(out, L, "autotune.py", args.argv)
 
 

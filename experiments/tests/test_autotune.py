@@ -142,6 +142,22 @@ def main():
     check(r.returncode == 0 and d3["autotune"]["simulations"]["pruned"] == d3["autotune"]["simulations"]["full_grid"],
           "--margin -1 --window 0 runs the full grid")
 
+    # the model engine: its points carry "engine": "model" (keys of their own) and the search
+    # reads them back under those keys (it once looked them up without the engine: no table)
+    out4 = os.path.join(tmp, "out4")
+    r = autotune(base[:-6] + ["--out", out4, "--runs-dir", os.path.join(tmp, "runs"), "--engine", "model",
+                              "--procs", "8,16,64", "--sizes", "4", "--jobs", "1"], env)
+    t4 = os.path.join(out4, "ktable-lens.json")
+    rows4 = json.load(open(t4))["platforms"]["lens"]["rows"] if os.path.exists(t4) else {}
+    check(r.returncode == 0 and rows4 == {"8": [4], "16": [8], "64": [16]},
+          "--engine model: the table holds the known optima: %s" % (rows4 or r.stderr[-1500:]))
+    pts4 = [json.loads(l)["point"] for l in open(os.path.join(out4, "results.jsonl"))]
+    m4 = json.load(open(t4))["autotune"] if os.path.exists(t4) else {}
+    check(pts4 and all(q.get("engine") == "model" for q in pts4)
+          and m4.get("simulations", {}).get("pruned") == len(pts4)
+          and m4.get("simulations", {}).get("simulated_seconds_pruned", 0) > 0,
+          "--engine model: every point says so, and the counts and times find their records")
+
     # user machine (what-if JSON): the table is named after the machine
     whatif = os.path.join(EXP, "machines", "lens-2xbw.json")
     out3 = os.path.join(tmp, "out3")
