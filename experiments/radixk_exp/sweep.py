@@ -531,6 +531,7 @@ class Sweep:
         # run folders are recorded relative to this folder (the results
         # file's; a Slurm task writing a part file sets the final one's)
         self.rel_base = os.path.dirname(os.path.abspath(results))
+        self.stale_count = 0  # points rerun because their input files changed (pending())
         self._lock = threading.Lock()
         self._procs = {}
         self._stop = threading.Event()
