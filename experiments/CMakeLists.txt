@@ -98,3 +98,9 @@ set_tests_properties(experiments.node_report PROPERTIES LABELS "experiments" TIM
 add_test(NAME experiments.confirm
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tests/test_confirm.py)
 set_tests_properties(experiments.confirm PROPERTIES LABELS "experiments" TIMEOUT 60)
+
+# Study 4 (timeline.py) with a fake radixk-sim: the phase log beside the report is its record's
+# own, also after a point runs again. ~3 s.
+add_test(NAME experiments.timeline
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tests/test_timeline.py)
+set_tests_properties(experiments.timeline PROPERTIES LABELS "experiments" TIMEOUT 60)

@@ -230,7 +230,7 @@ def main(argv=None):
     for pt, rec in sweep.records_for(pts, results):
         dst = os.path.join(out, stem(pt) + ".phases.csv")
         src = os.path.join(sweep.run_dir_of(rec, results) or "", "phases.csv")
-        if not os.path.exists(dst) and os.path.exists(src):
+        if os.path.exists(src):  # the record's own run (a point run again replaces the old log)
             shutil.copyfile(src, dst)
         if not os.path.exists(dst):
             sys.stderr.write("no phase log for %s\n" % stem(pt))
