@@ -187,7 +187,6 @@ class Runner:
         self.requested = set()
 
     def run(self, pts):
-        pts = study.with_engine(pts, self.args)
         keys = [sweep.point_key(p) for p in pts]
         self.requested.update(keys)
         if self.args.report_only or not pts:
@@ -333,8 +332,8 @@ def full_grid_targets(machine, procs, sizes, kvals, seeds, payload, runner, engi
             res = runner.times(pts)
             means = {}
             for k in ks:
-                ts = [res[sweep.point_key(point(machine, p, mp, k, s, payload, engine))][0] for s in seeds
-                      if sweep.point_key(point(machine, p, mp, k, s, payload, engine)) in res]
+                keys = [sweep.point_key(point(machine, p, mp, k, s, payload, engine)) for s in seeds]
+                ts = [res[kk][0] for kk in keys if kk in res]
                 if ts:
                     means[k] = (sum(ts) / len(ts), len(ts))
             if not means:
